@@ -1,0 +1,180 @@
+"""Shared pythonfmu plumbing for the pneucosim FMUs (the only module here, with the ``*_fmu.py`` scripts,
+that knows FMI).
+
+A subclass names its parameter dataclass, its inputs and outputs, and three methods over the pure model:
+``_initialize(params)``, ``_advance(t, dt)`` and ``_outputs(t)``. The base class
+
+- registers every dataclass field as an FMU parameter (Real, Integer or String, description with unit),
+  every input (Real, with a start value) and every output (Real, ``initial="exact"``);
+- validates the parameters in ``fmi2ExitInitializationMode`` and logs each problem at error level;
+- refuses NaN or infinite inputs in ``fmi2DoStep`` and logs which one;
+- computes outputs lazily from the state and the inputs as last set, so outputs of direct-feedthrough
+  components react to ``fmi2SetReal`` at the same time instant, as FMI 2.0 CS prescribes;
+- captures the complete internal state for ``fmi2GetFMUstate``/``fmi2SetFMUstate`` and serialization.
+
+Physical failures (``StateError``, ``InputError``) end the step with fmi2Discard after an error-level log
+line; anything unexpected propagates, which pythonfmu turns into fmi2Fatal.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.enums import Fmi2Status
+
+from fmus.validation import InputError, ParameterError, StateError
+
+_KIND = {float: Real, int: Integer, str: String}
+
+
+class PneucosimSlave(Fmi2Slave):
+    """Base class of the pneucosim FMUs. Subclasses set ``PARAMS``, ``INPUTS`` and ``OUTPUTS``."""
+
+    #: the frozen parameter dataclass
+    PARAMS: type = None
+    #: input name -> (start value, description with unit)
+    INPUTS: dict = {}
+    #: output name -> description with unit
+    OUTPUTS: dict = {}
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.author = "pneucosim"
+        self.description = (type(self).__doc__ or "").strip().splitlines()[0]
+        self.params = None
+        self._t = 0.0
+        self._dirty = True
+        self._names = []
+        for f in dataclasses.fields(self.PARAMS):
+            kind = _KIND[type(f.default)]
+            setattr(self, f.name, f.default)
+            self._register(
+                kind(
+                    f.name,
+                    causality=Fmi2Causality.parameter,
+                    variability=Fmi2Variability.fixed,
+                    description=f.metadata.get("doc", f.name),
+                )
+            )
+        for name, (start, doc) in self.INPUTS.items():
+            setattr(self, name, start)
+            self._register(Real(name, causality=Fmi2Causality.input, description=doc))
+        for name, doc in self.OUTPUTS.items():
+            setattr(self, name, 0.0)
+            self._register(
+                Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact, description=doc)
+            )
+        self._input_names = tuple(self.INPUTS)
+        self._output_names = tuple(self.OUTPUTS)
+
+    def _register(self, var):
+        self.register_variable(var)
+        self._names.append(var.name)
+
+    # ---- hooks for subclasses -------------------------------------------------------------------------
+    def _initialize(self, params) -> None:
+        """Set the internal state from validated parameters (at exitInitializationMode)."""
+        raise NotImplementedError
+
+    def _advance(self, t: float, dt: float) -> None:
+        """Advance the internal state from ``t`` over ``dt`` with the inputs as set."""
+        raise NotImplementedError
+
+    def _outputs(self, t: float) -> list[float]:
+        """Output values, in the order of ``OUTPUTS``, from the state and the inputs as set."""
+        raise NotImplementedError
+
+    def _state(self) -> dict:
+        """The internal state (JSON-serialisable: floats, lists, dicts)."""
+        raise NotImplementedError
+
+    def _restore(self, state: dict) -> None:
+        raise NotImplementedError
+
+    def _inputs(self) -> list[float]:
+        return [getattr(self, n) for n in self._input_names]
+
+    # ---- FMI ------------------------------------------------------------------------------------------
+    def exit_initialization_mode(self):
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self.PARAMS)}
+        try:
+            self.params = self.PARAMS(**values)
+            self._initialize(self.params)
+        except ParameterError as exc:
+            for problem in exc.problems:
+                self.log(f"{self.instance_name}: invalid parameter {problem}", Fmi2Status.error)
+            raise
+        except (StateError, InputError) as exc:
+            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            raise
+        self._dirty = True
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._t = start_time
+
+    def do_step(self, current_time, step_size):
+        u = self._inputs()
+        for name, value in zip(self._input_names, u):
+            if not math.isfinite(value):
+                self.log(
+                    f"{self.instance_name}: input {name} = {value!r} is not finite at t = {current_time:.9g} s",
+                    Fmi2Status.error,
+                )
+                return False
+        try:
+            self._advance(current_time, step_size)
+        except (StateError, InputError) as exc:
+            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            return False
+        self._t = current_time + step_size
+        self._dirty = True
+        return True
+
+    def _refresh(self):
+        if self.params is None:  # before exitInitializationMode outputs keep their start values
+            return
+        for name, value in zip(self._output_names, self._outputs(self._t)):
+            setattr(self, name, value)
+        self._dirty = False
+
+    def get_real(self, vrs):
+        if self._dirty:
+            self._refresh()
+        names = self._names
+        return [float(getattr(self, names[vr])) for vr in vrs]
+
+    def set_real(self, vrs, values):
+        names = self._names
+        for vr, value in zip(vrs, values):
+            setattr(self, names[vr], value)
+        self._dirty = True
+
+    def set_integer(self, vrs, values):
+        super().set_integer(vrs, values)
+        self._dirty = True
+
+    def set_string(self, vrs, values):
+        super().set_string(vrs, values)
+        self._dirty = True
+
+    def _get_fmu_state(self):
+        return {"t": self._t, "inputs": self._inputs(), "model": copy.deepcopy(self._state())}
+
+    def _set_fmu_state(self, state):
+        self._t = state["t"]
+        for name, value in zip(self._input_names, state["inputs"]):
+            setattr(self, name, value)
+        self._restore(copy.deepcopy(state["model"]))
+        self._dirty = True
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return json.dumps(state).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(state):
+        return json.loads(state.decode("utf-8"))

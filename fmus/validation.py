@@ -1,0 +1,102 @@
+"""Parameter validation shared by every component's frozen dataclass.
+
+Each check names the field, its value and what is allowed, so that an FMU log line or a scenario error can
+quote it unchanged. A dataclass collects every problem before raising (like ``fmpy.validation``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+
+class ParameterError(ValueError):
+    """One or more parameters are outside their allowed range.
+
+    Attributes
+    ----------
+    problems : list of str
+        One message per offending field: ``"<owner>.<field> = <value>: <what is allowed>"``.
+    """
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("; ".join(self.problems))
+
+
+class StateError(ArithmeticError):
+    """A physical state left the domain where the model holds (collapsed bellow, pressure out of range)."""
+
+
+class InputError(ValueError):
+    """An input signal was not finite."""
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def check_fields(obj, rules: dict[str, tuple]) -> None:
+    """Validate the fields of a dataclass instance and raise one ``ParameterError`` listing every problem.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+    rules : dict
+        ``field -> (kind, *args)`` with kind one of ``"pos"`` (finite, > 0), ``"nonneg"`` (finite, >= 0),
+        ``"finite"``, ``"range"`` (lo, hi, inclusive finite bounds), ``"open"`` (lo, hi exclusive) or
+        ``"choice"`` (allowed values). Fields without a rule must still be finite numbers if numeric.
+    """
+    owner = type(obj).__name__
+    problems = []
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        rule = rules.get(f.name)
+        if rule is not None and rule[0] == "choice":
+            if value not in rule[1]:
+                allowed = ", ".join(repr(v) for v in rule[1])
+                problems.append(f"{owner}.{f.name} = {value!r}: must be one of {allowed}")
+            continue
+        if not _is_number(value):
+            if rule is not None:
+                problems.append(f"{owner}.{f.name} = {value!r}: must be a number")
+            continue
+        if not math.isfinite(value):
+            problems.append(f"{owner}.{f.name} = {value!r}: must be finite")
+            continue
+        if rule is None:
+            continue
+        kind = rule[0]
+        if kind == "pos" and not value > 0:
+            problems.append(f"{owner}.{f.name} = {value!r}: must be > 0")
+        elif kind == "nonneg" and not value >= 0:
+            problems.append(f"{owner}.{f.name} = {value!r}: must be >= 0")
+        elif kind == "range" and not rule[1] <= value <= rule[2]:
+            problems.append(f"{owner}.{f.name} = {value!r}: must be in [{rule[1]}, {rule[2]}]")
+        elif kind == "open" and not rule[1] < value < rule[2]:
+            problems.append(f"{owner}.{f.name} = {value!r}: must be in ({rule[1]}, {rule[2]})")
+    if problems:
+        raise ParameterError(problems)
+
+
+def require(problems: list[str], condition: bool, message: str) -> None:
+    """Append ``message`` to ``problems`` unless ``condition`` holds (for checks across fields)."""
+    if not condition:
+        problems.append(message)
+
+
+def check_inputs(names: tuple[str, ...], values) -> None:
+    """Raise ``InputError`` naming the first input that is NaN or infinite."""
+    for name, value in zip(names, values):
+        if not math.isfinite(value):
+            raise InputError(f"input {name} = {value!r} is not finite")
+
+
+def param(default, doc: str):
+    """A dataclass field with its documentation (``"what [unit]"``), used for FMU variable descriptions."""
+    return dataclasses.field(default=default, metadata={"doc": doc})
+
+
+def field_doc(cls, name: str) -> str:
+    """The documentation string of a field declared with ``param``."""
+    return next(f for f in dataclasses.fields(cls) if f.name == name).metadata.get("doc", name)
