@@ -18,7 +18,8 @@ build: $(STAMP)
 	$(BIN)/pneucosim build
 
 demo: build
-	@echo "FMUs are in fmus/build/"
+	$(BIN)/pneucosim run scenarios/paper-sine.toml --out runs/demo
+	@echo "report: runs/demo/report.md"
 
 test: $(STAMP)
 	$(BIN)/ruff check fmus controller orchestrator tests benchmarks

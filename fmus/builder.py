@@ -32,6 +32,17 @@ class FmuSpec:
         return [ROOT / self.script] + [ROOT / m for m in self.modules]
 
 
+CONTROLLER_MODULES = (
+    "__init__",
+    "params",
+    "fuzzy",
+    "ppf",
+    "command_filter",
+    "observer",
+    "proposed",
+    "baselines",
+    "core",
+)
 _BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py")
 FMUS = (
     FmuSpec(
@@ -41,6 +52,11 @@ FMUS = (
     ),
     FmuSpec("ProportionalValve", "fmus/proportional_valve_fmu.py", _BASE + ("fmus/valve.py",)),
     FmuSpec("RoadProfile", "fmus/road_profile_fmu.py", _BASE + ("fmus/road.py",)),
+    FmuSpec(
+        "AdaptiveFuzzyController",
+        "fmus/adaptive_fuzzy_controller_fmu.py",
+        _BASE + ("fmus/integrators.py",) + tuple(f"controller/{m}.py" for m in CONTROLLER_MODULES),
+    ),
 )
 
 

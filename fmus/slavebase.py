@@ -135,7 +135,23 @@ class PneucosimSlave(Fmi2Slave):
         return True
 
     def _refresh(self):
-        if self.params is None:  # before exitInitializationMode outputs keep their start values
+        if self.params is None:
+            # Initialization Mode: outputs follow the parameters as set so far, so that a master can
+            # exchange consistent initial values before fmi2ExitInitializationMode; invalid parameters
+            # leave the start values (exitInitializationMode reports them)
+            values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self.PARAMS)}
+            try:
+                params = self.PARAMS(**values)
+                self._initialize(params)
+            except (ParameterError, StateError, InputError, TypeError):
+                return
+            self.params = params
+            try:
+                outputs = self._outputs(self._t)
+            finally:
+                self.params = None
+            for name, value in zip(self._output_names, outputs):
+                setattr(self, name, value)
             return
         for name, value in zip(self._output_names, self._outputs(self._t)):
             setattr(self, name, value)

@@ -1,0 +1,25 @@
+"""The adaptive fuzzy output-feedback controller of the paper and its baselines, as pure functions.
+
+A controller is a dynamic system with explicit state::
+
+    state = init(gains)
+    u, state = step(state, y, t, dt, gains)
+    diag = outputs(state, y, t, gains)
+
+``y`` is the measurement ``(z_s, zdot_s, z_u, zdot_u, x5)``; the proposed controller reads only ``y[0]``.
+No FMI here: ``fmus/adaptive_fuzzy_controller_fmu.py`` wraps this package.
+"""
+
+from controller.core import DIAGNOSTICS, ControllerState, init, outputs, step
+from controller.params import VARIANTS, ControllerGains, table2
+
+__all__ = [
+    "DIAGNOSTICS",
+    "VARIANTS",
+    "ControllerGains",
+    "ControllerState",
+    "init",
+    "outputs",
+    "step",
+    "table2",
+]

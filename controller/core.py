@@ -1,0 +1,131 @@
+"""``init`` / ``step`` / ``outputs`` over every variant: the controller as a dynamic system with explicit state.
+
+``step`` integrates the variant's ODE over ``dt`` with classical RK4 sub-steps of at most
+``gains.max_internal_step``, the measurement held (zero-order hold, as a sampled controller sees it).
+PPF-bound violations and the ``theta_G`` guard are evaluated at the start of every sub-step and counted,
+never hidden.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from controller import baselines, ppf, proposed
+from controller.params import ControllerGains
+from fmus.integrators import rk4, substeps
+from fmus.validation import StateError
+
+#: names of ``outputs(...)``, in order
+DIAGNOSTICS = (
+    "u",
+    "e1",
+    "ppf_lower",
+    "ppf_upper",
+    "xhat1",
+    "xhat2",
+    "xhat5",
+    "theta2_norm",
+    "theta3_norm",
+    "thetaG_norm",
+    "ghat",
+    "ppf_violations",
+    "ppf_violation_time",
+    "guard_active",
+    "guard_active_time",
+)
+
+
+@dataclass(frozen=True)
+class ControllerState:
+    """Complete controller state: the ODE vector and the event counters."""
+
+    x: tuple  #: flat ODE state of the variant (empty for the static laws)
+    ppf_violations: int = 0  #: sub-steps that started with e_1 outside the PPF bounds (40)
+    ppf_violation_time: float = 0.0  #: time spent outside the PPF bounds [s]
+    guard_active: int = 0  #: sub-steps that started with theta_G^T S_G below its guard
+    guard_active_time: float = 0.0  #: time with the guard active [s]
+
+
+def _rhs(variant: str):
+    return {"proposed": proposed.rhs, "back_cfc": baselines.cfc_rhs}.get(variant)
+
+
+def init(gains: ControllerGains, y=(0.0, 0.0, 0.0, 0.0, 0.0), t: float = 0.0) -> ControllerState:
+    """Initial state for the first measurement ``y`` at time ``t`` (observer at ``(y_1, 0, 0)``, filters at
+    ``alpha(0)``, ``theta_G`` at the nominal ``g_3``)."""
+    if gains.variant == "proposed":
+        x = proposed.initial_state(y[0], t, gains)
+    elif gains.variant == "back_cfc":
+        x = baselines.cfc_initial_state(y, gains)
+    else:
+        x = []
+    return ControllerState(tuple(x))
+
+
+def _command(state: ControllerState, y, t: float, g: ControllerGains):
+    """``(u, violated, guarded, law)`` at one instant."""
+    v = g.variant
+    if v == "proposed":
+        law = proposed.Law(state.x, y[0], t, g)
+        return law.u, law.violated, law.guarded, law
+    if v == "back_cfc":
+        return baselines.CfcLaw(state.x, y, g).u, False, False, None
+    if v in ("backstepping", "back_ppf"):
+        u, violated = baselines.backstepping_law(y, t, g, use_ppf=(v == "back_ppf"))
+        return u, violated, False, None
+    return 0.0, False, False, None
+
+
+def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains):
+    """Advance the controller from ``t`` over ``dt`` with ``y`` held; return ``(u(t + dt), new_state)``."""
+    n = substeps(dt, gains.max_internal_step)
+    h = dt / n
+    rhs = _rhs(gains.variant)
+    x = state.x
+    nv = ng = 0
+    for i in range(n):
+        ti = t + i * h
+        _, violated, guarded, _ = _command(replace(state, x=x), y, ti, gains)
+        nv += violated
+        ng += guarded
+        if rhs is not None:
+            x = rk4(rhs, ti, x, h, 1, y, gains)
+    new = ControllerState(
+        tuple(x),
+        state.ppf_violations + nv,
+        state.ppf_violation_time + nv * h,
+        state.guard_active + ng,
+        state.guard_active_time + ng * h,
+    )
+    for value in new.x:
+        if not math.isfinite(value):
+            raise StateError(f"controller state became non-finite at t = {t + dt:.9g} s")
+    return _command(new, y, t + dt, gains)[0], new
+
+
+def outputs(state: ControllerState, y, t: float, g: ControllerGains) -> list[float]:
+    """Diagnostics in the order of ``DIAGNOSTICS`` at time ``t`` for measurement ``y``."""
+    u, _, _, law = _command(state, y, t, g)
+    lam = ppf.bound(t, g.lambda_0, g.lambda_inf, g.gamma)[0]
+    if law is not None:
+        x = state.x
+        xh = x[proposed.XH]
+        norms = [math.sqrt(sum(v * v for v in x[s])) for s in (proposed.TH2, proposed.TH3, proposed.THG)]
+        ghat = law.ghat
+    else:
+        xh = (y[0], y[1], y[4]) if g.variant != "passive" else (0.0, 0.0, 0.0)
+        norms, ghat = [0.0, 0.0, 0.0], 0.0
+    return [
+        u,
+        y[0],
+        -g.tau_min * lam,
+        g.tau_max * lam,
+        *xh,
+        *norms,
+        ghat,
+        float(state.ppf_violations),
+        state.ppf_violation_time,
+        float(state.guard_active),
+        state.guard_active_time,
+    ]

@@ -1,0 +1,151 @@
+"""Controller gains: Table 2 of the paper, the PPF constants of Section IV, fuzzy sets and nominal model.
+
+Readings from MODEL.md: Table 2's ``varsigma`` row is both ``varsigma_i`` in (59)/(71) and the leakage
+``xi_i``; "sigma_m = 0.5" is the command-filter damping ``o_m``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from fmus.validation import ParameterError, check_fields, param, require
+
+VARIANTS = ("proposed", "passive", "backstepping", "back_cfc", "back_ppf")
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """All gains of every variant; defaults are Table 2 and Section IV of the paper."""
+
+    variant: str = param(
+        "proposed", 'controller: "proposed", "passive", "backstepping", "back_cfc" or "back_ppf"'
+    )
+    k1: float = param(30.0, "step-1 gain k_1 [1/s]")
+    k2: float = param(40.0, "step-2 gain k_2 [1/s]")
+    k3: float = param(20.0, "step-3 gain k_3 [1/s]")
+    a1: float = param(10.0, "observer gain a_1, eq. (29) [1/s]")
+    a2: float = param(20.0, "observer gain a_2, eq. (29) [1/s^2]")
+    a3: float = param(40.0, "observer gain a_3, eq. (29) [1/s^3]")
+    varpi1: float = param(5.0, "serial-parallel gain varpi_1, eq. (35) [1/s]")
+    varpi2: float = param(5.0, "serial-parallel gain varpi_2, eq. (35) [1/s]")
+    varpi3: float = param(5.0, "serial-parallel gain varpi_3, eq. (35) [1/s]")
+    rho_m: float = param(300.0, "command filter bandwidth rho_m, eq. (19) [rad/s]")
+    o_m: float = param(0.5, "command filter damping o_m, eq. (19) (Table 2's sigma_m; Back-CFC uses 0) [-]")
+    varsigma2: float = param(0.3, "varsigma_2 in (59), also the leakage xi_2 [-]")
+    varsigma3: float = param(0.2, "varsigma_3 in (71), also the leakage xi_3 [-]")
+    varsigmaG: float = param(0.6, "leakage xi_G in (72) [-]")
+    omega2: float = param(0.5, "adaptation rate omega_2, eq. (59) [-]")
+    omega3: float = param(0.4, "adaptation rate omega_3, eq. (71) [-]")
+    omegaG: float = param(0.3, "adaptation rate omega_G, eq. (72) [-]")
+    lambda_0: float = param(0.058, "PPF initial bound lambda_0, eq. (39) [m]")
+    lambda_inf: float = param(0.0058, "PPF final bound lambda_inf, eq. (39) [m]")
+    gamma: float = param(2.2, "PPF convergence rate gamma, eq. (39) [1/s]")
+    tau_min: float = param(0.98, "PPF lower factor tau_min, eq. (40) [-]")
+    tau_max: float = param(0.98, "PPF upper factor tau_max, eq. (40) [-]")
+    s_x1: float = param(0.05, "fuzzy set spread (centre offset and width) for xhat_1 [m]")
+    s_x2: float = param(0.5, "fuzzy set spread for xhat_2 [m/s]")
+    s_x5: float = param(5.0, "fuzzy set spread for xhat_5 [m/s^2]")
+    guard_fraction: float = param(0.1, "lower guard on theta_G^T S_G as a fraction of the nominal g_3 [-]")
+    ppf_margin: float = param(1e-6, "distance kept from the PPF bounds when e_1 breaks them (counted) [-]")
+    m_s0: float = param(550.0, "nominal sprung mass of the design model [kg]")
+    m_u: float = param(60.0, "nominal unsprung mass of the design model [kg]")
+    k_s: float = param(18000.0, "nominal spring stiffness of the design model [N/m]")
+    c_a: float = param(2600.0, "nominal suspension damping of the design model [N s/m]")
+    k_st: float = param(145000.0, "nominal tire stiffness of the design model [N/m]")
+    c_at: float = param(1200.0, "nominal tire damping of the design model [N s/m]")
+    z_as0: float = param(0.18, "nominal bellow height of the design model [m]")
+    kappa: float = param(1.4, "ratio of specific heats of the design model [-]")
+    R: float = param(287.5, "gas constant of the design model [J/(kg K)]")
+    T: float = param(293.15, "air temperature of the design model [K]")
+    q_as: float = param(0.02, "nominal valve flow gain of the design model [kg/(s V)]")
+    g: float = param(9.81, "gravity known to the full-state baselines (d_2 = -g) [m/s^2]")
+    max_internal_step: float = param(2.5e-4, "largest RK4 sub-step of the controller ODEs [s]")
+
+    def __post_init__(self):
+        positive = (
+            "k1",
+            "k2",
+            "k3",
+            "a1",
+            "a2",
+            "a3",
+            "rho_m",
+            "varsigma2",
+            "varsigma3",
+            "lambda_0",
+            "lambda_inf",
+            "gamma",
+            "tau_min",
+            "tau_max",
+            "s_x1",
+            "s_x2",
+            "s_x5",
+            "guard_fraction",
+            "ppf_margin",
+            "m_s0",
+            "m_u",
+            "z_as0",
+            "R",
+            "T",
+            "q_as",
+        )
+        nonneg = (
+            "varpi1",
+            "varpi2",
+            "varpi3",
+            "varsigmaG",
+            "omega2",
+            "omega3",
+            "omegaG",
+            "k_s",
+            "c_a",
+            "k_st",
+            "c_at",
+            "g",
+        )
+        rules = {name: ("pos",) for name in positive}
+        rules.update({name: ("nonneg",) for name in nonneg})
+        rules.update(
+            {
+                "variant": ("choice", VARIANTS),
+                "o_m": ("range", 0.0, 1.0),
+                "kappa": ("range", 1.0, 2.0),
+                "max_internal_step": ("open", 0.0, 1.0),
+            }
+        )
+        check_fields(self, rules)
+        problems = []
+        require(
+            problems,
+            self.lambda_inf < self.lambda_0,
+            f"ControllerGains.lambda_inf = {self.lambda_inf!r}: must be < lambda_0 = {self.lambda_0!r}",
+        )
+        require(
+            problems,
+            self.a1 * self.a2 > self.a3,
+            f"ControllerGains.a3 = {self.a3!r}: the observer (29) needs a1*a2 > a3 (Hurwitz A), "
+            f"a1*a2 = {self.a1 * self.a2!r}",
+        )
+        require(
+            problems,
+            self.guard_fraction < 1.0,
+            f"ControllerGains.guard_fraction = {self.guard_fraction!r}: must be < 1",
+        )
+        if problems:
+            raise ParameterError(problems)
+
+    @property
+    def g3_nominal(self) -> float:
+        """Nominal input gain ``kappa*R*T*q_as/(m_s0*z_as0)`` of (12) at ride height [m/(s^2 V s)]."""
+        return self.kappa * self.R * self.T * self.q_as / (self.m_s0 * self.z_as0)
+
+    @property
+    def ppf_offset(self) -> float:
+        """``0.5*ln(tau_min/tau_max)`` of (44)."""
+        return 0.5 * math.log(self.tau_min / self.tau_max)
+
+
+def table2(variant: str) -> dict:
+    """Gains where Table 2 gives a variant values other than the dataclass defaults (Back-CFC: ``o_m = 0``)."""
+    return {"back_cfc": {"o_m": 0.0}}.get(variant, {})

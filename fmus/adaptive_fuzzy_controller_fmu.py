@@ -1,0 +1,61 @@
+"""FMU ``AdaptiveFuzzyController``: the paper's controller and its baselines (the ``controller`` package)."""
+
+import dataclasses
+
+import controller
+from fmus.slavebase import PneucosimSlave
+
+
+class AdaptiveFuzzyController(PneucosimSlave):
+    """Adaptive fuzzy output-feedback controller (observer, PPF, command filters) and the paper's baselines."""
+
+    PARAMS = controller.ControllerGains
+    INPUTS = {
+        "z_s": (0.0, "measured body displacement, the only input of the proposed controller [m]"),
+        "zdot_s": (0.0, "body velocity, full-state baselines only [m/s]"),
+        "z_u": (0.0, "wheel displacement, full-state baselines only [m]"),
+        "zdot_u": (0.0, "wheel velocity, full-state baselines only [m/s]"),
+        "x5": (0.0, "bellow gauge force per sprung mass, full-state baselines only [m/s^2]"),
+    }
+    OUTPUTS = {
+        "u": "valve command voltage [V]",
+        "e1": "tracking error e_1 = z_s - x_d [m]",
+        "ppf_lower": "PPF lower bound -tau_min*lambda(t) [m]",
+        "ppf_upper": "PPF upper bound tau_max*lambda(t) [m]",
+        "xhat1": "observer estimate of z_s [m]",
+        "xhat2": "observer estimate of zdot_s [m/s]",
+        "xhat5": "observer estimate of x5 [m/s^2]",
+        "theta2_norm": "|theta_2| [m/s^2]",
+        "theta3_norm": "|theta_3| [m/s^3]",
+        "thetaG_norm": "|theta_G| [m/(s^3 V)]",
+        "ghat": "guarded theta_G^T S_G used in (69) [m/(s^3 V)]",
+        "ppf_violations": "sub-steps started outside the PPF bounds (count) [-]",
+        "ppf_violation_time": "time outside the PPF bounds [s]",
+        "guard_active": "sub-steps with the theta_G guard active (count) [-]",
+        "guard_active_time": "time with the theta_G guard active [s]",
+    }
+
+    def _initialize(self, p):
+        self._stepped = False
+        self._ctrl = controller.init(p, self._inputs(), self._t)
+
+    def _advance(self, t, dt):
+        y = self._inputs()
+        if not self._stepped:  # no time has passed: start from the measurement the master gave us
+            self._ctrl = controller.init(self.params, y, t)
+            self._stepped = True
+        _, self._ctrl = controller.step(self._ctrl, y, t, dt, self.params)
+
+    def _outputs(self, t):
+        y = self._inputs()
+        if not self._stepped:
+            self._ctrl = controller.init(self.params, y, t)
+        return controller.outputs(self._ctrl, y, t, self.params)
+
+    def _state(self):
+        return {"stepped": self._stepped, "ctrl": dataclasses.asdict(self._ctrl)}
+
+    def _restore(self, state):
+        self._stepped = state["stepped"]
+        c = state["ctrl"]
+        self._ctrl = controller.ControllerState(**{**c, "x": tuple(c["x"])})

@@ -1,0 +1,262 @@
+"""Run a scenario as a co-simulation: load the system, instantiate and initialise the FMUs, step, record.
+
+``simulate`` always frees every FMU instance, and always writes what it recorded: ``results.csv`` (time
+column plus the recorded outputs, readable by ``fmpy.util.read_csv``) and ``metadata.json`` (versions,
+scenario, step, algorithm, completion). A run that fails or is interrupted keeps its results up to the
+failure and says so (``"complete": false`` and the error).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator import models
+from orchestrator.errors import CosimError, ScenarioError
+from orchestrator.fmi import FmuSlave, check_archive
+from orchestrator.master import ALGORITHMS, Recorder, SlaveIO, stepping_loop
+from orchestrator.scenario import Scenario
+from orchestrator.system import SystemDescription, check_against_fmus, read_system
+
+
+@dataclass
+class RunResult:
+    """What a run produced. ``signals`` maps ``"time"`` and each recorded ``"component.variable"`` to arrays."""
+
+    scenario: Scenario
+    signals: dict
+    metadata: dict
+    out_dir: Path | None = None
+    complete: bool = True
+    error: str | None = None
+    events: list = field(default_factory=list)
+
+
+def versions() -> dict:
+    import fmpy
+    import scipy
+
+    out = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "fmpy": fmpy.__version__,
+        "machine": platform.machine(),
+        "system": platform.system(),
+    }
+    try:
+        from importlib.metadata import version
+
+        out["pneucosim"] = version("pneucosim")
+        out["pythonfmu"] = version("pythonfmu")
+    except Exception:
+        pass
+    return out
+
+
+def prepare_fmus(system: SystemDescription) -> list[Path]:
+    """Build pneucosim's own FMUs if the system uses them and they are missing or stale."""
+    from fmus import builder
+
+    if any(c.source.parent == builder.DEFAULT_OUT.resolve() for c in system.components):
+        return builder.ensure_built()[1]
+    return []
+
+
+def load_system(scenario: Scenario, *, build: bool = True):
+    """Read the scenario's system, build our FMUs if needed, check everything against the FMUs.
+
+    Returns ``(system, model_descriptions, parameters)`` with the effective parameters per component.
+    """
+    system = read_system(scenario.system)
+    if build:
+        prepare_fmus(system)
+    problems = []
+    mds = {}
+    for c in system.components:
+        try:
+            mds[c.name] = check_archive(c.source)
+        except Exception as exc:
+            problems.append(f"component {c.name}: {exc}")
+    if problems:
+        raise ScenarioError(system.path, problems)
+    check_against_fmus(system, mds)
+    names = [c.name for c in system.components]
+    params = {}
+    for comp in scenario.parameters:
+        if comp not in names:
+            problems.append(
+                f"parameters.{comp}: no component {comp!r} in {system.path.name} (components: "
+                f"{', '.join(names)})"
+            )
+    for c in system.components:
+        model = mds[c.name].modelName
+        values = models.effective_parameters(model, c.parameters, scenario.parameters.get(c.name, {}))
+        variables = {v.name: v for v in mds[c.name].modelVariables}
+        for k in values:
+            v = variables.get(k)
+            if v is None or v.causality != "parameter":
+                allowed = ", ".join(n for n, x in variables.items() if x.causality == "parameter")
+                problems.append(
+                    f"parameters.{c.name}.{k}: {model} has no parameter {k!r} (parameters: {allowed})"
+                )
+        values = {k: v for k, v in values.items() if k in variables}
+        coerced, found = models.coerce(model, values, f"parameters.{c.name}")
+        problems += found
+        params[c.name] = coerced
+    for var in scenario.record:
+        comp, name = var.split(".", 1)
+        if comp not in mds:
+            problems.append(f"output.variables: {var!r} names no component (components: {', '.join(names)})")
+            continue
+        v = next((x for x in mds[comp].modelVariables if x.name == name), None)
+        if v is None or v.causality != "output" or v.type != "Real":
+            allowed = ", ".join(x.name for x in mds[comp].modelVariables if x.causality == "output")
+            problems.append(f"output.variables: {var!r} is not a Real output of {comp} (outputs: {allowed})")
+    if problems:
+        raise ScenarioError(scenario.path, problems)
+    return system, mds, params
+
+
+class Cosimulation:
+    """The instantiated system: slaves with their buffers, ready to be initialised and stepped."""
+
+    def __init__(self, scenario: Scenario, system: SystemDescription, params: dict, record: tuple):
+        self.scenario, self.system = scenario, system
+        self.slaves: list[FmuSlave] = []
+        try:
+            for c in system.components:
+                self.slaves.append(FmuSlave(c.source, c.name))
+        except BaseException:
+            self.close()
+            raise
+        self.params = params
+        # layout of Y: per slave, the outputs that feed a connection or the recorder
+        used = {c.name: [] for c in system.components}
+        for conn in system.connections:
+            used[conn.src].append(conn.src_var)
+        for var in record:
+            comp, name = var.split(".", 1)
+            used[comp].append(name)
+        slots, offset = {}, 0
+        layout = []
+        for c in system.components:
+            outs = list(dict.fromkeys(used[c.name]))
+            layout.append((c.name, outs, offset))
+            for i, name in enumerate(outs):
+                slots[(c.name, name)] = offset + i
+            offset += len(outs)
+        self.slots = slots
+        self.Y = np.zeros(offset)
+        self.io = []
+        for slave, (name, outs, off) in zip(self.slaves, layout):
+            conns = [k for k in system.connections if k.dst == name]
+            io = SlaveIO(
+                slave, [k.dst_var for k in conns], [slots[(k.src, k.src_var)] for k in conns], outs, off
+            )
+            io.bind(self.Y)
+            self.io.append(io)
+
+    def initialize(self, algorithm):
+        sc = self.scenario
+        for s in self.slaves:
+            s.setup(sc.start_time, sc.stop_time)
+            for k, v in self.params.get(s.name, {}).items():
+                s.set_start(k, v)
+            s.enter_init()
+        algorithm.initial_exchange()
+        for s in self.slaves:
+            s.exit_init()
+        algorithm.initial_exchange()
+
+    def close(self):
+        for s in self.slaves:
+            s.close()
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def simulate(
+    scenario: Scenario, *, out_dir: Path | None = None, stop=None, progress=None, build: bool = True
+) -> RunResult:
+    """Co-simulate ``scenario``; write ``results.csv`` and ``metadata.json`` into ``out_dir`` if given.
+
+    Raises ``ScenarioError`` before anything runs if the scenario or system is invalid. An FMU failure or an
+    interrupt does not raise: the result comes back with ``complete = False`` and ``error`` set.
+    """
+    system, mds, params = load_system(scenario, build=build)
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+    every = round(scenario.output_interval / scenario.step)
+    n_steps = scenario.n_steps
+    meta = {
+        "scenario": {
+            "name": scenario.name,
+            "file": str(scenario.path),
+            "sha256": _digest(scenario.path),
+            "description": scenario.description,
+        },
+        "system": {
+            "file": str(system.path),
+            "sha256": _digest(system.path),
+            "fmus": {
+                c.name: {"file": str(c.source), "sha256": _digest(c.source), "model": mds[c.name].modelName}
+                for c in system.components
+            },
+        },
+        "master": {
+            "algorithm": scenario.algorithm,
+            "step": scenario.step,
+            "start_time": scenario.start_time,
+            "stop_time": scenario.stop_time,
+            "steps": n_steps,
+            "output_interval": scenario.output_interval,
+        },
+        "parameters": params,
+        "versions": versions(),
+    }
+    t_wall = time.perf_counter()
+    cosim = Cosimulation(scenario, system, params, scenario.record)
+    recorder = None
+    complete, error, steps_done = False, None, 0
+    try:
+        algorithm = ALGORITHMS[scenario.algorithm](cosim.io, scenario.start_time, scenario.step)
+        recorder = Recorder(
+            out_dir / "results.csv" if out_dir else None,
+            list(scenario.record),
+            [cosim.slots[tuple(v.split(".", 1))] for v in scenario.record],
+            every,
+            n_steps // every + 1,
+        )
+        cosim.initialize(algorithm)
+        steps_done = stepping_loop(algorithm, n_steps, [recorder], stop=stop, progress=progress)
+        complete = steps_done == n_steps
+        if not complete:
+            error = f"interrupted at t = {scenario.start_time + steps_done * scenario.step:.9g} s"
+    except CosimError as exc:
+        error = str(exc)
+        steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
+    finally:
+        if recorder is not None:
+            recorder.close()
+        cosim.close()
+    meta["run"] = {
+        "complete": complete,
+        "error": error,
+        "steps_done": steps_done,
+        "simulated_until": scenario.start_time + steps_done * scenario.step,
+        "wall_time": time.perf_counter() - t_wall,
+    }
+    signals = recorder.result() if recorder else {"time": np.zeros(0)}
+    if out_dir is not None:
+        (out_dir / "metadata.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    return RunResult(scenario, signals, meta, out_dir, complete, error)

@@ -1,0 +1,242 @@
+"""One FMU instance for the master: safe loading, captured logging, raw FMI 2.0 calls with typed errors.
+
+Loading an FMU runs its code (a pythonfmu FMU runs Python inside this process): load trusted FMUs only.
+Before anything is loaded the archive is checked (``check_archive``): no entry may escape the extraction
+folder, and it must be an FMI 2.0 Co-Simulation FMU with a binary for this platform.
+
+The hot calls (``fmi2DoStep``, ``fmi2GetReal``, ``fmi2SetReal``) go straight to the ctypes functions that
+fmpy prepared, with value-reference and value buffers allocated once; a status above fmi2Warning raises
+``CosimError`` naming the instance, the call, the simulation time and the FMU's own log lines.
+"""
+
+from __future__ import annotations
+
+import collections
+import ctypes
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path, PurePosixPath
+
+import numpy as np
+from fmpy import extract, platform, read_model_description, sharedLibraryExtension
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2FMUstate,
+)
+
+from orchestrator.errors import CosimError, FmuRefused
+
+STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
+LOG_LINES = 200  #: log lines kept per instance for error messages
+
+
+def check_archive(path: Path):
+    """Refuse an FMU archive before loading it; return its model description.
+
+    Raises
+    ------
+    FmuRefused
+        The file is missing, not a zip, has an entry that escapes the extraction folder (absolute path,
+        ``..``, symbolic link), or is not an FMI 2.0 Co-Simulation FMU with a binary for this platform.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FmuRefused(f"{path}: no such FMU file")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            for info in zf.infolist():
+                name = info.filename
+                parts = PurePosixPath(name.replace("\\", "/")).parts
+                if name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":") or ".." in parts:
+                    raise FmuRefused(f"{path}: entry {name!r} escapes the extraction folder; refused")
+                if (info.external_attr >> 16) & 0o170000 == 0o120000:
+                    raise FmuRefused(f"{path}: entry {name!r} is a symbolic link; refused")
+            names = set(zf.namelist())
+    except zipfile.BadZipFile as exc:
+        raise FmuRefused(f"{path}: not an FMU (not a zip archive: {exc})") from exc
+    if "modelDescription.xml" not in names:
+        raise FmuRefused(f"{path}: not an FMU (no modelDescription.xml)")
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises plain exceptions for malformed XML
+        raise FmuRefused(f"{path}: unreadable modelDescription.xml: {exc}") from exc
+    if md.fmiVersion != "2.0":
+        raise FmuRefused(f"{path}: FMI version {md.fmiVersion!r}; only FMI 2.0 is supported")
+    if md.coSimulation is None:
+        raise FmuRefused(f"{path}: not a Co-Simulation FMU (only FMI 2.0 CS is supported)")
+    binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+    if binary not in names:
+        raise FmuRefused(f"{path}: no binary {binary} for this platform")
+    return md
+
+
+class FmuSlave:
+    """A loaded, instantiated FMU. Use ``close()`` (always) to terminate and free it."""
+
+    #: instances not yet closed (a test checks that none is left behind)
+    live: list = []
+
+    def __init__(self, path: Path, name: str, *, unzip_root: Path | None = None):
+        self.path = Path(path)
+        self.name = name
+        self.md = check_archive(self.path)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.log = collections.deque(maxlen=LOG_LINES)
+        self.time = 0.0
+        self._dir = Path(tempfile.mkdtemp(prefix=f"pneucosim_{name}_", dir=unzip_root))
+        self._instantiated = False
+        self._terminated = False
+        self._fatal = False
+        try:
+            extract(str(self.path), str(self._dir))
+            self.fmu = FMU2Slave(
+                guid=self.md.guid,
+                unzipDirectory=str(self._dir),
+                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                instanceName=name,
+            )
+            self._callbacks = self._make_callbacks()
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise CosimError(name, "fmi2Instantiate", 0.0, f"failed ({exc})", list(self.log)) from exc
+        self._instantiated = True
+        FmuSlave.live.append(self)
+        self.c = self.fmu.component
+        dll = self.fmu.dll
+        self._do_step = dll.fmi2DoStep
+        self._get_real = dll.fmi2GetReal
+        self._set_real = dll.fmi2SetReal
+        self._set_string = dll.fmi2SetString
+        self._set_integer = dll.fmi2SetInteger
+
+    def _make_callbacks(self):
+        from fmpy import calloc, free
+
+        def logger(env, instance, status, category, message):
+            self.log.append(f"{STATUS.get(status, status)}: {message.decode(errors='replace')}")
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:  # fmpy's proxy formats the variadic message like printf
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(cb))
+        except Exception:  # pragma: no cover - only when fmpy ships no proxy library for this platform
+            pass
+        self._logger_ref = cb.logger
+        return cb
+
+    # ---- errors -----------------------------------------------------------------------------------------
+    def _fail(self, call: str, status: int, time: float | None = None):
+        if status == 4:
+            self._fatal = True
+        errors = [m for m in self.log if not m.startswith("fmi2OK")] or list(self.log)
+        raise CosimError(
+            self.name,
+            call,
+            self.time if time is None else time,
+            STATUS.get(status, str(status)),
+            errors[-20:],
+        )
+
+    def _checked(self, call: str, fn, *args):
+        try:
+            fn(*args)
+        except Exception as exc:
+            status = getattr(exc, "status", 3)
+            try:
+                self._fail(call, status)
+            except CosimError as err:
+                raise err from exc
+
+    # ---- set-up ------------------------------------------------------------------------------------------
+    def vr(self, name: str) -> int:
+        return self.variables[name].valueReference
+
+    def setup(self, start: float, stop: float | None):
+        self.time = start
+        self._checked("fmi2SetupExperiment", self.fmu.setupExperiment, None, start, stop)
+
+    def enter_init(self):
+        self._checked("fmi2EnterInitializationMode", self.fmu.enterInitializationMode)
+
+    def exit_init(self):
+        self._checked("fmi2ExitInitializationMode", self.fmu.exitInitializationMode)
+
+    def set_start(self, name: str, value):
+        """Set a parameter or start value by name, with the FMI type of the variable."""
+        var = self.variables[name]
+        kind = var.type
+        vr = [var.valueReference]
+        if kind == "Real":
+            self._checked("fmi2SetReal", self.fmu.setReal, vr, [float(value)])
+        elif kind in ("Integer", "Enumeration"):
+            self._checked("fmi2SetInteger", self.fmu.setInteger, vr, [int(value)])
+        elif kind == "Boolean":
+            self._checked("fmi2SetBoolean", self.fmu.setBoolean, vr, [bool(value)])
+        else:
+            self._checked("fmi2SetString", self.fmu.setString, vr, [str(value)])
+
+    # ---- hot path ----------------------------------------------------------------------------------------
+    def buffers(self, names) -> tuple:
+        """A value-reference array and a float64 buffer for ``names``, with their ctypes pointers."""
+        vrs = (ctypes.c_uint * len(names))(*[self.vr(n) for n in names])
+        values = np.zeros(len(names))
+        return vrs, len(names), values, values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def get_real(self, vrs, n, values, ptr):
+        if n:
+            status = self._get_real(self.c, vrs, n, ptr)
+            if status > 1:
+                self._fail("fmi2GetReal", status)
+
+    def set_real(self, vrs, n, values, ptr):
+        if n:
+            status = self._set_real(self.c, vrs, n, ptr)
+            if status > 1:
+                self._fail("fmi2SetReal", status)
+
+    def do_step(self, t: float, h: float):
+        self.time = t
+        status = self._do_step(self.c, t, h, 1)
+        if status > 1:
+            self._fail("fmi2DoStep", status, t)
+        self.time = t + h
+
+    # ---- state ---------------------------------------------------------------------------------------------
+    def get_state(self) -> fmi2FMUstate:
+        state = fmi2FMUstate()
+        self._checked("fmi2GetFMUstate", self.fmu.fmi2GetFMUstate, self.c, ctypes.byref(state))
+        return state
+
+    def set_state(self, state: fmi2FMUstate):
+        self._checked("fmi2SetFMUstate", self.fmu.fmi2SetFMUstate, self.c, state)
+
+    def free_state(self, state: fmi2FMUstate):
+        self._checked("fmi2FreeFMUstate", self.fmu.fmi2FreeFMUstate, self.c, ctypes.byref(state))
+
+    # ---- tear-down -----------------------------------------------------------------------------------------
+    def close(self):
+        """Terminate (unless fatal) and free the instance, then remove the extracted files. Idempotent."""
+        try:
+            if self._instantiated and not self._terminated and not self._fatal:
+                self._terminated = True
+                try:
+                    self.fmu.terminate()
+                except Exception:
+                    pass
+            if self._instantiated:
+                self._instantiated = False
+                self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            if self in FmuSlave.live:
+                FmuSlave.live.remove(self)

@@ -1,0 +1,197 @@
+"""The co-simulation master: slaves, stepping algorithms and observers, in libcosim's three roles.
+
+- ``SlaveIO`` binds one ``FmuSlave`` to the master's value buffers. All outputs the system uses live in one
+  vector ``Y``; each slave reads its outputs straight into its slice of ``Y`` and gathers its inputs from
+  ``Y`` with a prepared index array. Value references and buffers are prepared once: no lookups by name
+  while stepping.
+- ``Algorithm`` is a template: ``step(n)`` advances from ``t_n = t0 + n*h`` to ``t_{n+1}`` (time is counted
+  in integer steps, never accumulated) through ``_step_impl``. ``Jacobi`` feeds every slave the outputs of
+  ``t_n``; ``GaussSeidel`` steps the slaves in the system's signal-flow order, each seeing the outputs its
+  predecessors already produced for ``t_{n+1}``.
+- Observers (``Recorder``) see ``Y`` at each communication point.
+
+The initial exchange is done properly: parameters and start values are set, and in Initialization Mode the
+outputs are propagated through the connections in signal-flow order (as many sweeps as there are slaves, so
+chains of direct feedthrough settle) before ``fmi2ExitInitializationMode``, and once more after it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from orchestrator.errors import CosimError
+
+
+class SlaveIO:
+    """One slave's place in the master: its input gather indices and output slice of ``Y``."""
+
+    def __init__(self, slave, inputs: list[str], sources: list[int], outputs: list[str], offset: int):
+        self.slave = slave
+        self.name = slave.name
+        self.inputs, self.outputs = list(inputs), list(outputs)
+        self.src = np.asarray(sources, dtype=np.intp)
+        self.in_vr, self.n_in, self.u, self.u_ptr = slave.buffers(self.inputs)
+        self.out_vr, self.n_out, _, _ = slave.buffers(self.outputs)
+        self.offset = offset
+        self.rate = 1  #: the slave steps every ``rate`` base steps (multi-rate)
+
+    def bind(self, Y: np.ndarray):
+        import ctypes
+
+        self.Y = Y
+        self.y = Y[self.offset : self.offset + self.n_out]
+        self.y_ptr = self.y.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def push_inputs(self):
+        """Gather inputs from ``Y`` and set them on the FMU."""
+        if self.n_in:
+            np.take(self.Y, self.src, out=self.u)
+            self.slave.set_real(self.in_vr, self.n_in, self.u, self.u_ptr)
+
+    def pull_outputs(self):
+        """Read the FMU's outputs into its slice of ``Y``."""
+        self.slave.get_real(self.out_vr, self.n_out, self.y, self.y_ptr)
+
+
+class Algorithm:
+    """Fixed communication step ``h`` from ``t0``; subclasses implement ``_step_impl``."""
+
+    name = "abstract"
+
+    def __init__(self, slaves: list[SlaveIO], t0: float, h: float):
+        self.slaves = slaves
+        self.t0, self.h = t0, h
+
+    def initial_exchange(self, sweeps: int | None = None):
+        """Propagate outputs through the connections in signal-flow order until chains of feedthrough settle."""
+        for _ in range(sweeps or len(self.slaves)):
+            for s in self.slaves:
+                s.push_inputs()
+                s.pull_outputs()
+
+    def step(self, n: int):
+        """Advance every slave from ``t_n`` to ``t_{n+1}``."""
+        self._step_impl(self.t0 + n * self.h, self.h)
+
+    def _step_impl(self, t: float, h: float):
+        raise NotImplementedError
+
+
+class Jacobi(Algorithm):
+    """Every slave gets the outputs of ``t_n`` (zero-order hold), then all step, then all outputs are read."""
+
+    name = "jacobi"
+
+    def _step_impl(self, t, h):
+        slaves = self.slaves
+        for s in slaves:
+            s.push_inputs()
+        for s in slaves:
+            s.slave.do_step(t, h)
+        for s in slaves:
+            s.pull_outputs()
+
+
+class GaussSeidel(Algorithm):
+    """Slaves step one after another in signal-flow order; each sees its predecessors' new outputs."""
+
+    name = "gauss-seidel"
+
+    def _step_impl(self, t, h):
+        for s in self.slaves:
+            s.push_inputs()
+            s.slave.do_step(t, h)
+            s.pull_outputs()
+
+
+ALGORITHMS = {cls.name: cls for cls in (Jacobi, GaussSeidel)}
+
+
+class Recorder:
+    """Keeps chosen entries of ``Y`` every ``every`` steps; streams them to a CSV file as it goes.
+
+    Rows are written with ``repr`` (shortest round-trip form), so a CSV read back is bit-identical and two
+    runs of the same scenario give identical files. At most ``flush_rows`` rows are lost to a hard crash; an
+    ordinary failure or interrupt flushes everything.
+    """
+
+    def __init__(
+        self, path, names: list[str], index: list[int], every: int, n_rows: int, flush_rows: int = 500
+    ):
+        self.path = path
+        self.names = list(names)
+        self.index = np.asarray(index, dtype=np.intp)
+        self.every = every
+        self.data = np.empty((n_rows, len(names) + 1))
+        self.rows = 0
+        self._written = 0
+        self._flush_rows = flush_rows
+        self._file = open(path, "w") if path is not None else None
+        if self._file:
+            self._file.write(",".join(['"time"'] + [f'"{n}"' for n in self.names]) + "\n")
+
+    def observe(self, n: int, t: float, Y: np.ndarray):
+        if n % self.every:
+            return
+        row = self.data[self.rows]
+        row[0] = t
+        np.take(Y, self.index, out=row[1:])
+        self.rows += 1
+        if self._file and self.rows - self._written >= self._flush_rows:
+            self.flush()
+
+    def flush(self):
+        if not self._file:
+            return
+        lines = [",".join(map(repr, r.tolist())) for r in self.data[self._written : self.rows]]
+        if lines:
+            self._file.write("\n".join(lines) + "\n")
+            self._file.flush()
+        self._written = self.rows
+
+    def close(self):
+        self.flush()
+        if self._file:
+            self._file.close()
+            self._file = None
+
+    def result(self) -> dict:
+        """Recorded signals as ``{"time": array, name: array, ...}``."""
+        d = self.data[: self.rows]
+        out = {"time": d[:, 0]}
+        out.update({n: d[:, i + 1] for i, n in enumerate(self.names)})
+        return out
+
+
+def stepping_loop(algorithm: Algorithm, n_steps: int, observers, *, stop=None, progress=None):
+    """Run ``n_steps`` communication steps, observing ``Y`` at every communication point.
+
+    Returns the number of steps completed. ``stop()`` returning True ends the loop early (Ctrl-C);
+    ``progress(n, n_steps)`` is called about a hundred times.
+    """
+    Y = algorithm.slaves[0].Y if algorithm.slaves else np.zeros(0)
+    t0, h = algorithm.t0, algorithm.h
+    report_every = max(1, n_steps // 100)
+    for obs in observers:
+        obs.observe(0, t0, Y)
+    for n in range(n_steps):
+        if stop is not None and stop():
+            return n
+        algorithm.step(n)
+        for obs in observers:
+            obs.observe(n + 1, t0 + (n + 1) * h, Y)
+        if progress is not None and (n + 1) % report_every == 0:
+            progress(n + 1, n_steps)
+    return n_steps
+
+
+__all__ = [
+    "ALGORITHMS",
+    "Algorithm",
+    "CosimError",
+    "GaussSeidel",
+    "Jacobi",
+    "Recorder",
+    "SlaveIO",
+    "stepping_loop",
+]

@@ -1,0 +1,121 @@
+"""Ride-comfort, handling and control-effort metrics of a run, and the ISO 2631-1 W_k weighting.
+
+W_k (vertical whole-body vibration, ISO 2631-1:1997 Annex A) is the product of a band limitation (2nd-order
+high-pass at f1 = 0.4 Hz and low-pass at f2 = 100 Hz, Q = 1/sqrt(2)), an acceleration-velocity transition
+(f3 = f4 = 12.5 Hz, Q4 = 0.63) and an upward step (f5 = 2.37 Hz, Q5 = 0.91, f6 = 3.35 Hz, Q6 = 0.91):
+
+    H_h = s^2/(s^2 + w1 s/Q1 + w1^2)        H_l = w2^2/(s^2 + w2 s/Q2 + w2^2)
+    H_t = (s + w3) w4^2 / ((s^2 + w4 s/Q4 + w4^2) w3)
+    H_s = (s^2 + w5 s/Q5 + w5^2) w6^2 / ((s^2 + w6 s/Q6 + w6^2) w5^2)
+
+The weighted RMS applies the filter to the recorded acceleration (bilinear transform at the recording rate).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import signal
+
+WK = {
+    "f1": 0.4,
+    "f2": 100.0,
+    "Q1": 1 / math.sqrt(2),
+    "Q2": 1 / math.sqrt(2),
+    "f3": 12.5,
+    "f4": 12.5,
+    "Q4": 0.63,
+    "f5": 2.37,
+    "Q5": 0.91,
+    "f6": 3.35,
+    "Q6": 0.91,
+}
+
+
+def wk_analog() -> tuple[np.ndarray, np.ndarray]:
+    """Numerator and denominator (powers of s, highest first) of the W_k weighting."""
+    w = {k: 2 * math.pi * v for k, v in WK.items() if k.startswith("f")}
+    p = WK
+    hh = ([1.0, 0.0, 0.0], [1.0, w["f1"] / p["Q1"], w["f1"] ** 2])
+    hl = ([w["f2"] ** 2], [1.0, w["f2"] / p["Q2"], w["f2"] ** 2])
+    ht = ([w["f4"] ** 2 / w["f3"], w["f4"] ** 2], [1.0, w["f4"] / p["Q4"], w["f4"] ** 2])
+    hs = (
+        [w["f6"] ** 2 / w["f5"] ** 2, w["f6"] ** 2 / w["f5"] ** 2 * w["f5"] / p["Q5"], w["f6"] ** 2],
+        [1.0, w["f6"] / p["Q6"], w["f6"] ** 2],
+    )
+    num, den = np.array([1.0]), np.array([1.0])
+    for b, a in (hh, hl, ht, hs):
+        num, den = np.polymul(num, b), np.polymul(den, a)
+    return num, den
+
+
+def wk_gain(f) -> np.ndarray:
+    """|W_k| at frequencies ``f`` [Hz]."""
+    num, den = wk_analog()
+    _, h = signal.freqs(num, den, worN=2 * np.pi * np.atleast_1d(np.asarray(f, dtype=float)))
+    return np.abs(h)
+
+
+def wk_filter(acc: np.ndarray, fs: float) -> np.ndarray:
+    """Acceleration weighted by W_k, sampled at ``fs`` [Hz]."""
+    num, den = wk_analog()
+    sos = signal.tf2sos(*signal.bilinear(num, den, fs))
+    return signal.sosfilt(sos, acc)
+
+
+def rms(x) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
+    """First time after which ``|x|`` stays below ``band`` to the end; None if it never settles."""
+    outside = np.nonzero(np.abs(x) >= band)[0]
+    if outside.size == 0:
+        return float(t[0])
+    last = outside[-1]
+    return None if last + 1 >= len(t) else float(t[last + 1])
+
+
+def compute(signals: dict, *, transient: float = 2.0, settle_band: float = 1e-3) -> dict:
+    """Metrics of one run (None where the signal was not recorded or the run is empty)."""
+    t = signals["time"]
+    out = {}
+    get = signals.get
+    acc, rsd, rtf, u = get("plant.zddot_s"), get("plant.RSD"), get("plant.RTF"), get("controller.u")
+    ua, zs = get("valve.u_applied"), get("plant.z_s")
+    if t.size == 0:
+        return {"samples": 0}
+    after = t >= transient
+    if acc is not None:
+        out["rms_acceleration"] = rms(acc)
+        out["rms_acceleration_after_2s"] = rms(acc[after])
+        fs = 1.0 / (t[1] - t[0]) if t.size > 1 else float("nan")
+        if t.size > 16 and fs >= 2 * 80.0:
+            out["wk_rms_acceleration"] = rms(wk_filter(acc, fs))
+            out["wk_rms_acceleration_after_2s"] = rms(wk_filter(acc, fs)[after])
+    if rsd is not None:
+        out["max_abs_rsd"] = float(np.max(np.abs(rsd)))
+    if rtf is not None:
+        out["max_rtf"] = float(np.max(np.abs(rtf)))
+    if u is not None:
+        out["rms_command"] = rms(u)
+        out["max_abs_command"] = float(np.max(np.abs(u)))
+    if ua is not None:
+        out["rms_applied_voltage"] = rms(ua)
+        out["max_abs_applied_voltage"] = float(np.max(np.abs(ua)))
+    if zs is not None:
+        out["settling_time"] = settling_time(t, zs, settle_band)
+    for name, key in (
+        ("controller.ppf_violations", "ppf_violations"),
+        ("controller.guard_active", "guard_active"),
+    ):
+        if name in signals:
+            out[key] = int(signals[name][-1])
+    e1, lo, hi = get("controller.e1"), get("controller.ppf_lower"), get("controller.ppf_upper")
+    if e1 is not None and lo is not None and hi is not None:
+        out["ppf_violations_sampled"] = int(np.count_nonzero((e1 <= lo) | (e1 >= hi)))
+    out["samples"] = int(t.size)
+    out["duration"] = float(t[-1] - t[0])
+    return out

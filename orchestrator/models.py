@@ -1,0 +1,62 @@
+"""What the orchestrator knows of pneucosim's own FMUs: their parameter dataclasses, so that scenario
+parameters are validated before anything is loaded (the FMUs check them again at initialization)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from controller.params import ControllerGains, table2
+from fmus.plant import PlantParams
+from fmus.road import RoadParams
+from fmus.validation import ParameterError
+from fmus.valve import ValveParams
+
+PARAMS = {
+    "PneumaticQuarterCar": PlantParams,
+    "ProportionalValve": ValveParams,
+    "RoadProfile": RoadParams,
+    "AdaptiveFuzzyController": ControllerGains,
+}
+
+
+def effective_parameters(model: str, bound: dict, overrides: dict) -> dict:
+    """SSD bindings, then Table 2's per-variant gains (controller), then the scenario's overrides."""
+    values = dict(bound)
+    if model == "AdaptiveFuzzyController":
+        variant = overrides.get("variant", bound.get("variant", ControllerGains.variant))
+        for k, v in table2(variant).items() if isinstance(variant, str) else ():
+            if k not in overrides and k not in bound:
+                values[k] = v
+    values.update(overrides)
+    return values
+
+
+def coerce(model: str, values: dict, where: str) -> tuple[dict, list[str]]:
+    """Values converted to the field types of the model's dataclass, and the problems found (with ranges)."""
+    cls = PARAMS.get(model)
+    if cls is None:
+        return dict(values), []
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    problems, out = [], {}
+    for k, v in values.items():
+        f = fields.get(k)
+        if f is None:
+            problems.append(f"{where}.{k}: {model} has no parameter {k!r} (parameters: {', '.join(fields)})")
+            continue
+        kind = type(f.default)
+        if kind is float and isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[k] = float(v)
+        elif (
+            kind is int and isinstance(v, (int, float)) and not isinstance(v, bool) and float(v).is_integer()
+        ):
+            out[k] = int(v)
+        elif kind is str and isinstance(v, str):
+            out[k] = v
+        else:
+            problems.append(f"{where}.{k} = {v!r}: must be {'an integer' if kind is int else kind.__name__}")
+    if not problems:
+        try:
+            cls(**out)
+        except ParameterError as exc:
+            problems += [f"{where}: {p}" for p in exc.problems]
+    return out, problems

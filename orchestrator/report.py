@@ -1,0 +1,84 @@
+"""Figures like the paper's Figs. 3-7 and a Markdown report of a run or of a comparison."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+#: (file stem, title, signal, y label, scale)
+FIGURES = (
+    ("displacement", "Sprung mass displacement (Fig. 3)", "plant.z_s", "z_s [m]", 1.0),
+    ("acceleration", "Sprung mass acceleration (Fig. 4)", "plant.zddot_s", "zddot_s [m/s^2]", 1.0),
+    ("rsd", "Relative suspension deflection (Fig. 5)", "plant.RSD", "RSD [-]", 1.0),
+    ("rtf", "Relative tire force (Fig. 6)", "plant.RTF", "RTF [-]", 1.0),
+    ("voltage", "Control signal (Fig. 7)", "controller.u", "u [V]", 1.0),
+)
+
+
+def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None) -> list[Path]:
+    """One PNG per quantity with every run of ``runs`` (label -> signals) overlaid; returns the files."""
+    out_dir = Path(out_dir)
+    files = []
+    for stem, title, name, ylabel, scale in FIGURES:
+        fig, ax = plt.subplots(figsize=(8, 3.6))
+        for label, sig in runs.items():
+            if name in sig and len(sig["time"]):
+                ax.plot(sig["time"], sig[name] * scale, label=label, lw=1.0)
+        if stem == "displacement":
+            for label, sig in (bounds or runs).items():
+                if "controller.ppf_upper" in sig and sig["controller.ppf_upper"].any():
+                    ax.plot(sig["time"], sig["controller.ppf_upper"], "k--", lw=0.8, label="PPF bounds")
+                    ax.plot(sig["time"], sig["controller.ppf_lower"], "k--", lw=0.8)
+                    break
+        if stem == "voltage":
+            for label, sig in runs.items():
+                if "valve.u_applied" in sig and len(runs) == 1:
+                    ax.plot(sig["time"], sig["valve.u_applied"], lw=0.8, label="applied (after valve)")
+        ax.set_title(title)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+        fig.tight_layout()
+        path = out_dir / f"{stem}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        files.append(path)
+    return files
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "never"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def run_report(result, metrics: dict, out_dir: Path) -> Path:
+    """``report.md`` with the run's metrics and its five figures."""
+    out_dir = Path(out_dir)
+    files = figures({result.scenario.name: result.signals}, out_dir)
+    meta = result.metadata
+    lines = [f"# {result.scenario.name}", "", result.scenario.description or "", ""]
+    if not result.complete:
+        lines += [f"**INCOMPLETE RUN** — {result.error}", ""]
+    m = meta["master"]
+    lines += [
+        f"Algorithm {m['algorithm']}, step {m['step']} s, {m['start_time']}–{m['stop_time']} s; "
+        f"wall time {meta['run']['wall_time']:.2f} s.",
+        "",
+        "| metric | value |",
+        "|---|---|",
+    ]
+    lines += [f"| {k} | {_fmt(v)} |" for k, v in metrics.items()]
+    lines.append("")
+    for f in files:
+        lines += [f"![{f.stem}]({f.name})", ""]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,286 @@
+"""System descriptions in SSP: read ``SystemStructure.ssd`` files (via ``fmpy.ssp.ssd.read_ssd``, which also
+validates against the SSP 1.0 schema), check them against the FMUs, and write them back (export).
+
+Supported: one flat system of FMI 2.0 Co-Simulation components, Real connections without transformations,
+inline parameter bindings (``ssd:ParameterValues/ssv:ParameterSet``). Anything else is refused with a
+message naming the element.
+"""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+from xml.etree import ElementTree as ET
+
+from fmpy.ssp.ssd import System, read_ssd
+
+from orchestrator.errors import ScenarioError
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+
+
+@dataclass(frozen=True)
+class Component:
+    name: str
+    source: Path  #: the FMU file, resolved against the SSD's folder
+    source_text: str  #: the source attribute as written
+    parameters: dict = field(default_factory=dict)  #: bindings from the SSD: variable -> value
+    connectors: tuple = ()  #: (name, kind) declared in the SSD
+
+
+@dataclass(frozen=True)
+class Connection:
+    src: str
+    src_var: str
+    dst: str
+    dst_var: str
+
+    def __str__(self):
+        return f"{self.src}.{self.src_var} -> {self.dst}.{self.dst_var}"
+
+
+@dataclass(frozen=True)
+class SystemDescription:
+    """A flat co-simulation system: components in the SSD's signal-flow order, and their connections."""
+
+    path: Path
+    name: str
+    components: tuple
+    connections: tuple
+    start_time: float | None = None
+    stop_time: float | None = None
+
+    def component(self, name: str) -> Component:
+        return next(c for c in self.components if c.name == name)
+
+
+def _value(kind: str, text: str):
+    if kind == "Real":
+        return float(text)
+    if kind in ("Integer", "Enumeration"):
+        return int(text)
+    if kind == "Boolean":
+        return text.strip().lower() in ("true", "1")
+    return text
+
+
+def _resolve(ssd_path: Path, source: str) -> Path:
+    parsed = urlparse(source)
+    if parsed.scheme == "file":
+        return Path(unquote(parsed.path))
+    return (ssd_path.parent / unquote(source)).resolve()
+
+
+def read_system(path) -> SystemDescription:
+    """Read and structurally check an SSD file (plain ``.ssd`` or inside an ``.ssp`` archive).
+
+    Raises
+    ------
+    ScenarioError
+        With every problem found: unreadable or schema-invalid XML, nested systems, components that are not
+        FMUs, connections to unknown components or undeclared connectors, inputs driven twice.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(path, [f"cannot read the system file: {exc.strerror}"]) from exc
+    if zipfile.is_zipfile(io.BytesIO(data)):
+        buffer = io.BytesIO(data)
+    else:
+        buffer = io.BytesIO()
+        with zipfile.ZipFile(buffer, "w") as zf:
+            zf.writestr("SystemStructure.ssd", data)
+        buffer.seek(0)
+    try:
+        ssd = read_ssd(buffer, validate=True)
+    except KeyError as exc:
+        raise ScenarioError(path, ["the archive holds no SystemStructure.ssd"]) from exc
+    except Exception as exc:  # lxml syntax errors and fmpy's schema failures are plain exceptions
+        raise ScenarioError(path, [f"not a valid SSP 1.0 system description: {exc}"]) from exc
+    problems = []
+    system = ssd.system
+    components = []
+    for element in system.elements:
+        if isinstance(element, System):
+            problems.append(f"element {element.name!r}: nested systems are not supported")
+            continue
+        if not hasattr(element, "source"):
+            problems.append(f"element {element.name!r}: only components are supported")
+            continue
+        if element.type not in (None, FMU_TYPE):
+            problems.append(f"component {element.name!r}: type {element.type!r} is not an FMU ({FMU_TYPE})")
+        if not element.source:
+            problems.append(f"component {element.name!r}: no source")
+            continue
+        params = {}
+        for binding in element.parameterBindings:
+            if binding.source is not None:
+                problems.append(f"component {element.name!r}: parameter binding from a file is not supported")
+            for pset in binding.parameterValues:
+                for p in pset.parameters:
+                    name = (
+                        p.name[len(binding.prefix) :]
+                        if binding.prefix and p.name.startswith(binding.prefix)
+                        else p.name
+                    )
+                    try:
+                        params[name] = _value(p.type, p.value)
+                    except (TypeError, ValueError):
+                        problems.append(
+                            f"component {element.name!r}: parameter {p.name} = {p.value!r} is not a "
+                            f"valid {p.type}"
+                        )
+        components.append(
+            Component(
+                element.name,
+                _resolve(path, element.source),
+                element.source,
+                params,
+                tuple((c.name, c.kind) for c in element.connectors),
+            )
+        )
+    names = [c.name for c in components]
+    for dup in sorted({n for n in names if names.count(n) > 1}):
+        problems.append(f"component name {dup!r} is used more than once")
+    connections = []
+    driven = {}
+    for c in system.connections:
+        conn = Connection(c.startElement or "", c.startConnector, c.endElement or "", c.endConnector)
+        ok = True
+        for comp, var, role in ((conn.src, conn.src_var, "start"), (conn.dst, conn.dst_var, "end")):
+            if comp not in names:
+                problems.append(
+                    f"connection {conn}: unknown {role} element {comp!r} (components: {', '.join(names)})"
+                )
+                ok = False
+        if getattr(c, "linearTransformation", None) is not None:
+            problems.append(f"connection {conn}: linear transformations are not supported")
+        if ok:
+            key = (conn.dst, conn.dst_var)
+            if key in driven:
+                problems.append(
+                    f"connection {conn}: input {conn.dst}.{conn.dst_var} is already driven by {driven[key]}"
+                )
+            driven[key] = conn
+            connections.append(conn)
+    if problems:
+        raise ScenarioError(path, problems)
+    start = stop = None
+    try:
+        root = ET.parse(io.BytesIO(data)).getroot() if not zipfile.is_zipfile(io.BytesIO(data)) else None
+    except ET.ParseError:
+        root = None
+    if root is not None:
+        exp = root.find("ssd:DefaultExperiment", NS)
+        if exp is not None:
+            start = float(exp.get("startTime")) if exp.get("startTime") else None
+            stop = float(exp.get("stopTime")) if exp.get("stopTime") else None
+    return SystemDescription(path, system.name, tuple(components), tuple(connections), start, stop)
+
+
+def check_against_fmus(system: SystemDescription, model_descriptions: dict) -> None:
+    """Check every connection and binding against the FMUs' model descriptions; raise listing all problems."""
+    problems = []
+    for conn in system.connections:
+        for comp, var, want in ((conn.src, conn.src_var, "output"), (conn.dst, conn.dst_var, "input")):
+            variables = {v.name: v for v in model_descriptions[comp].modelVariables}
+            v = variables.get(var)
+            if v is None:
+                allowed = ", ".join(n for n, x in variables.items() if x.causality == want)
+                problems.append(f"connection {conn}: {comp} has no variable {var!r} ({want}s: {allowed})")
+            elif v.causality != want:
+                problems.append(f"connection {conn}: {comp}.{var} is a {v.causality}, not an {want}")
+            elif v.type != "Real":
+                problems.append(
+                    f"connection {conn}: {comp}.{var} is {v.type}; only Real connections are supported"
+                )
+    for comp in system.components:
+        variables = {v.name: v for v in model_descriptions[comp.name].modelVariables}
+        for name in comp.parameters:
+            v = variables.get(name)
+            if v is None or v.causality != "parameter":
+                problems.append(
+                    f"component {comp.name}: parameter binding {name!r} names no parameter of "
+                    f"{model_descriptions[comp.name].modelName}"
+                )
+    if problems:
+        raise ScenarioError(system.path, problems)
+
+
+def write_ssd(
+    system: SystemDescription, *, sources: dict, parameters: dict, start: float, stop: float, step: float
+) -> bytes:
+    """Serialise ``system`` as an SSD: ``sources`` maps component -> source URI, ``parameters`` component ->
+    {name: value} written as inline bindings; a default experiment and libcosim's fixed-step annotation."""
+    ET.register_namespace("ssd", NS["ssd"])
+    ET.register_namespace("ssc", NS["ssc"])
+    ET.register_namespace("ssv", NS["ssv"])
+    osp = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+    ET.register_namespace("osp", osp)
+    q = lambda ns, tag: f"{{{NS[ns]}}}{tag}"
+    root = ET.Element(q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": system.name})
+    sysel = ET.SubElement(root, q("ssd", "System"), {"name": system.name})
+    elements = ET.SubElement(sysel, q("ssd", "Elements"))
+    for comp in system.components:
+        c = ET.SubElement(
+            elements,
+            q("ssd", "Component"),
+            {"name": comp.name, "type": FMU_TYPE, "source": sources[comp.name]},
+        )
+        if comp.connectors:
+            cons = ET.SubElement(c, q("ssd", "Connectors"))
+            for name, kind in comp.connectors:
+                con = ET.SubElement(cons, q("ssd", "Connector"), {"name": name, "kind": kind})
+                ET.SubElement(con, q("ssc", "Real"))
+        values = parameters.get(comp.name) or {}
+        if values:
+            pbs = ET.SubElement(c, q("ssd", "ParameterBindings"))
+            pb = ET.SubElement(pbs, q("ssd", "ParameterBinding"))
+            pv = ET.SubElement(pb, q("ssd", "ParameterValues"))
+            ps = ET.SubElement(
+                pv, q("ssv", "ParameterSet"), {"version": "1.0", "name": f"{comp.name}-parameters"}
+            )
+            params = ET.SubElement(ps, q("ssv", "Parameters"))
+            for name, value in values.items():
+                p = ET.SubElement(params, q("ssv", "Parameter"), {"name": name})
+                if isinstance(value, str):
+                    ET.SubElement(p, q("ssv", "String"), {"value": value})
+                elif isinstance(value, bool):
+                    ET.SubElement(p, q("ssv", "Boolean"), {"value": str(value).lower()})
+                elif isinstance(value, int):
+                    ET.SubElement(p, q("ssv", "Integer"), {"value": str(value)})
+                else:
+                    ET.SubElement(p, q("ssv", "Real"), {"value": repr(float(value))})
+    conns = ET.SubElement(sysel, q("ssd", "Connections"))
+    for conn in system.connections:
+        ET.SubElement(
+            conns,
+            q("ssd", "Connection"),
+            {
+                "startElement": conn.src,
+                "startConnector": conn.src_var,
+                "endElement": conn.dst,
+                "endConnector": conn.dst_var,
+            },
+        )
+    exp = ET.SubElement(
+        root, q("ssd", "DefaultExperiment"), {"startTime": repr(start), "stopTime": repr(stop)}
+    )
+    ann = ET.SubElement(
+        ET.SubElement(exp, q("ssd", "Annotations")),
+        q("ssc", "Annotation"),
+        {"type": "com.opensimulationplatform"},
+    )
+    alg = ET.SubElement(ann, f"{{{osp}}}Algorithm")
+    ET.SubElement(alg, f"{{{osp}}}FixedStepAlgorithm", {"baseStepSize": repr(step)})
+    ET.indent(root)
+    return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
