@@ -75,6 +75,34 @@ def check_archive(path: Path):
     return md
 
 
+_LOGS: dict = {}  #: componentEnvironment id -> that instance's log deque
+_next_env = 0
+
+
+def _dispatch(env, instance, status, category, message):
+    log = _LOGS.get(env)
+    text = f"{STATUS.get(status, status)}: {message.decode(errors='replace') if message else ''}"
+    if log is not None:
+        log.append(text)
+
+
+def _load_proxy():
+    try:
+        from fmpy.logging import addLoggerProxy
+
+        return addLoggerProxy
+    except Exception:  # pragma: no cover - fmpy ships no proxy for this platform
+        return None
+
+
+from fmpy import calloc, free  # noqa: E402
+
+_DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
+_ALLOC = fmi2CallbackAllocateMemoryTYPE(calloc)
+_FREE = fmi2CallbackFreeMemoryTYPE(free)
+_PROXY = _load_proxy()
+
+
 class FmuSlave:
     """A loaded, instantiated FMU. Use ``close()`` (always) to terminate and free it."""
 
@@ -116,22 +144,19 @@ class FmuSlave:
         self._set_integer = dll.fmi2SetInteger
 
     def _make_callbacks(self):
-        from fmpy import calloc, free
-
-        def logger(env, instance, status, category, message):
-            self.log.append(f"{STATUS.get(status, status)}: {message.decode(errors='replace')}")
-
+        # fmpy's printf-formatting proxy keeps one logger for the whole process, so every instance logs
+        # through one dispatcher that routes messages by the componentEnvironment we give each instance
+        global _next_env
+        _next_env += 1
+        self._env = _next_env
+        _LOGS[self._env] = self.log
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:  # fmpy's proxy formats the variadic message like printf
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(cb))
-        except Exception:  # pragma: no cover - only when fmpy ships no proxy library for this platform
-            pass
-        self._logger_ref = cb.logger
+        cb.logger = _DISPATCH
+        cb.allocateMemory = _ALLOC
+        cb.freeMemory = _FREE
+        cb.componentEnvironment = self._env
+        if _PROXY is not None:
+            _PROXY(ctypes.byref(cb))
         return cb
 
     # ---- errors -----------------------------------------------------------------------------------------
@@ -238,5 +263,6 @@ class FmuSlave:
                 self.fmu.freeInstance()
         finally:
             shutil.rmtree(self._dir, ignore_errors=True)
+            _LOGS.pop(getattr(self, "_env", None), None)
             if self in FmuSlave.live:
                 FmuSlave.live.remove(self)

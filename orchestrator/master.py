@@ -4,8 +4,8 @@
   vector ``Y``; each slave reads its outputs straight into its slice of ``Y`` and gathers its inputs from
   ``Y`` with a prepared index array. Value references and buffers are prepared once: no lookups by name
   while stepping.
-- ``Algorithm`` is a template: ``step(n)`` advances from ``t_n = t0 + n*h`` to ``t_{n+1}`` (time is counted
-  in integer steps, never accumulated) through ``_step_impl``. ``Jacobi`` feeds every slave the outputs of
+- ``Algorithm`` is a template: ``step(n)`` advances from ``t_n`` to ``t_{n+1}``; time is counted in integer
+  nanoseconds, ``t_n = (t0_ns + n*h_ns)/1e9``, never accumulated, through ``_step_impl``. ``Jacobi`` feeds every slave the outputs of
   ``t_n``; ``GaussSeidel`` steps the slaves in the system's signal-flow order, each seeing the outputs its
   predecessors already produced for ``t_{n+1}``.
 - Observers (``Recorder``) see ``Y`` at each communication point.
@@ -61,6 +61,13 @@ class Algorithm:
     def __init__(self, slaves: list[SlaveIO], t0: float, h: float):
         self.slaves = slaves
         self.t0, self.h = t0, h
+        # time is an integer count of nanoseconds, as in libcosim (and the FMI 3 convention), so that
+        # t_n = (t0_ns + n*h_ns)/1e9 is the same double in every tool that counts time this way
+        self.t0_ns, self.h_ns = round(t0 * 1e9), round(h * 1e9)
+
+    def time(self, n: int) -> float:
+        """``t_n`` [s] from the integer step count."""
+        return (self.t0_ns + n * self.h_ns) / 1e9
 
     def initial_exchange(self, sweeps: int | None = None):
         """Propagate outputs through the connections in signal-flow order until chains of feedthrough settle."""
@@ -71,7 +78,10 @@ class Algorithm:
 
     def step(self, n: int):
         """Advance every slave from ``t_n`` to ``t_{n+1}``."""
-        self._step_impl(self.t0 + n * self.h, self.h)
+        t = self.time(n)
+        # the step as the difference of the two time points, so that the FMU's t + h lands exactly on
+        # t_{n+1} (libcosim passes the same)
+        self._step_impl(t, self.time(n + 1) - t)
 
     def _step_impl(self, t: float, h: float):
         raise NotImplementedError
@@ -170,16 +180,15 @@ def stepping_loop(algorithm: Algorithm, n_steps: int, observers, *, stop=None, p
     ``progress(n, n_steps)`` is called about a hundred times.
     """
     Y = algorithm.slaves[0].Y if algorithm.slaves else np.zeros(0)
-    t0, h = algorithm.t0, algorithm.h
     report_every = max(1, n_steps // 100)
     for obs in observers:
-        obs.observe(0, t0, Y)
+        obs.observe(0, algorithm.time(0), Y)
     for n in range(n_steps):
         if stop is not None and stop():
             return n
         algorithm.step(n)
         for obs in observers:
-            obs.observe(n + 1, t0 + (n + 1) * h, Y)
+            obs.observe(n + 1, algorithm.time(n + 1), Y)
         if progress is not None and (n + 1) % report_every == 0:
             progress(n + 1, n_steps)
     return n_steps

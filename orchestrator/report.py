@@ -29,13 +29,13 @@ def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None) -> list[Pa
             if name in sig and len(sig["time"]):
                 ax.plot(sig["time"], sig[name] * scale, label=label, lw=1.0)
         if stem == "displacement":
-            for label, sig in (bounds or runs).items():
+            for sig in (bounds or runs).values():
                 if "controller.ppf_upper" in sig and sig["controller.ppf_upper"].any():
                     ax.plot(sig["time"], sig["controller.ppf_upper"], "k--", lw=0.8, label="PPF bounds")
                     ax.plot(sig["time"], sig["controller.ppf_lower"], "k--", lw=0.8)
                     break
         if stem == "voltage":
-            for label, sig in runs.items():
+            for sig in runs.values():
                 if "valve.u_applied" in sig and len(runs) == 1:
                     ax.plot(sig["time"], sig["valve.u_applied"], lw=0.8, label="applied (after valve)")
         ax.set_title(title)

@@ -156,7 +156,7 @@ def read_system(path) -> SystemDescription:
     for c in system.connections:
         conn = Connection(c.startElement or "", c.startConnector, c.endElement or "", c.endConnector)
         ok = True
-        for comp, var, role in ((conn.src, conn.src_var, "start"), (conn.dst, conn.dst_var, "end")):
+        for comp, role in ((conn.src, "start"), (conn.dst, "end")):
             if comp not in names:
                 problems.append(
                     f"connection {conn}: unknown {role} element {comp!r} (components: {', '.join(names)})"

@@ -13,3 +13,15 @@ def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmus")
     builder.build(out)
     return out
+
+
+@pytest.fixture(autouse=True)
+def no_fmu_instance_left_behind():
+    """Every test must leave no FMU instance alive (the master frees them on every path)."""
+    from orchestrator.fmi import FmuSlave
+
+    yield
+    leaked = [s.name for s in FmuSlave.live]
+    for s in list(FmuSlave.live):
+        s.close()
+    assert not leaked, f"FMU instances left behind: {leaked}"

@@ -1,0 +1,86 @@
+"""The controller FMU: valid, identical to the in-process controller, complete state for rollback."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+from fmpy.validation import validate_fmu
+
+import controller as ctl
+from orchestrator.fmi import FmuSlave
+from tests import closed_loop
+
+pytestmark = pytest.mark.integration
+H = 1e-3
+
+
+def test_controller_fmu_validates(fmu_dir):
+    assert validate_fmu(str(fmu_dir / "AdaptiveFuzzyController.fmu")) == []
+
+
+@pytest.mark.parametrize("variant", ["proposed", "back_cfc"])
+def test_recorded_input_reproduces_in_process_command(fmu_dir, variant):
+    rec, _ = closed_loop.run("passive", 1.0)  # a z_s record with transient and road response
+    z = rec["z_s"]
+    signal = np.zeros(len(z), dtype=[("time", float), ("z_s", float)])
+    signal["time"], signal["z_s"] = rec["t"], z
+    start = {"variant": variant, **ctl.table2(variant)}
+    result = simulate_fmu(
+        str(fmu_dir / "AdaptiveFuzzyController.fmu"),
+        stop_time=rec["t"][-1],
+        step_size=H,
+        output_interval=H,
+        input=signal,
+        start_values=start,
+        output=["u"],
+    )
+    g = ctl.ControllerGains(**start)
+    y = (z[0], 0.0, 0.0, 0.0, 0.0)
+    s = ctl.init(g, y, 0.0)
+    expected = [ctl.outputs(s, y, 0.0, g)[0]]
+    for k in range(len(z) - 1):
+        y = (z[k], 0.0, 0.0, 0.0, 0.0)
+        u, s = ctl.step(s, y, k * H, H, g)
+        expected.append(u)
+    expected = np.array(expected)
+    # fmpy sets the input at t_k, steps, then records u(t_k+1) computed with the held input z(t_k)
+    np.testing.assert_allclose(result["u"], expected, rtol=1e-12, atol=1e-12 * np.max(np.abs(expected)))
+
+
+def test_get_set_fmu_state_replays_identically(fmu_dir):
+    s = FmuSlave(fmu_dir / "AdaptiveFuzzyController.fmu", "ctrl")
+    try:
+        s.setup(0.0, None)
+        s.enter_init()
+        s.exit_init()
+        vrs_in, n_in, u_in, p_in = s.buffers(["z_s"])
+        names = ["u", "xhat1", "xhat2", "xhat5", "theta2_norm", "theta3_norm", "thetaG_norm", "guard_active"]
+        vrs_out, n_out, y, p_out = s.buffers(names)
+
+        def run(k0):
+            out = []
+            for k in range(k0, k0 + 100):
+                u_in[0] = 0.05 * np.exp(-k * H) * np.cos(7 * k * H)
+                s.set_real(vrs_in, n_in, u_in, p_in)
+                s.do_step(k * H, H)
+                s.get_real(vrs_out, n_out, y, p_out)
+                out.append(y.copy())
+            return np.array(out)
+
+        run(0)
+        state = s.get_state()
+        first = run(100)
+        s.set_state(state)
+        second = run(100)
+        blob = s.fmu.serializeFMUstate(state)  # the serialized form restores the same state
+        s.free_state(state)
+        restored = s.fmu.deSerializeFMUstate(blob)
+        s.set_state(restored)
+        third = run(100)
+        s.free_state(restored)
+        np.testing.assert_array_equal(first, second)
+        np.testing.assert_array_equal(first, third)
+        assert np.any(first[:, 4] > 0)  # the adaptive weights really moved, so the state was non-trivial
+    finally:
+        s.close()

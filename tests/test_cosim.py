@@ -1,0 +1,165 @@
+"""The paper loop co-simulated end to end: the run command's files, agreement with libcosim, orderings,
+determinism, failure handling, and that every FMU instance is freed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+
+from orchestrator import cosim, peers, scenario
+from orchestrator.cli import main
+from orchestrator.fmi import FmuSlave
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "scenarios" / "paper-sine.toml"
+
+
+def test_run_command_writes_results_metrics_metadata_and_report(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", str(PAPER), "--out", str(out), "--quiet"]) == 0
+    for name in (
+        "results.csv",
+        "metrics.json",
+        "metadata.json",
+        "report.md",
+        "displacement.png",
+        "acceleration.png",
+        "rsd.png",
+        "rtf.png",
+        "voltage.png",
+    ):
+        assert (out / name).is_file(), name
+    res = read_csv(out / "results.csv")
+    assert res["time"][-1] == 10.0 and len(res) == 10001
+    m = json.loads((out / "metrics.json").read_text())
+    for key in (
+        "rms_acceleration",
+        "rms_acceleration_after_2s",
+        "max_abs_rsd",
+        "max_rtf",
+        "rms_command",
+        "max_abs_command",
+        "ppf_violations",
+        "settling_time",
+    ):
+        assert key in m
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["run"]["complete"] and meta["master"]["algorithm"] == "jacobi" and meta["versions"]["fmpy"]
+    assert "![voltage](voltage.png)" in (out / "report.md").read_text()
+    assert FmuSlave.live == []
+
+
+def test_agrees_with_libcosim_over_10s():
+    sc = scenario.load(PAPER)
+    system, mds, params = cosim.load_system(sc)
+    ours = cosim.simulate(sc).signals
+    theirs = peers.run_libcosim(sc, system, params, mds)
+    for name in sc.record:
+        scale = max(np.max(np.abs(theirs[name])), 1e-300)
+        # measured: bit-identical (both count time in integer nanoseconds and pass h = t_{n+1} - t_n)
+        np.testing.assert_allclose(ours[name], theirs[name], rtol=0, atol=1e-9 * scale, err_msg=name)
+
+
+def test_gauss_seidel_differs_from_jacobi_and_converges_to_the_same_limit():
+    base = scenario.load(ROOT / "scenarios" / "paper-sine-backstepping.toml").with_changes(
+        stop_time=2.0, record=("plant.z_s", "controller.u")
+    )
+    diffs = []
+    for h in (2e-3, 1e-3, 5e-4):
+        runs = {
+            alg: cosim.simulate(base.with_changes(step=h, output_interval=2e-3, algorithm=alg)).signals
+            for alg in ("jacobi", "gauss-seidel")
+        }
+        diffs.append(np.max(np.abs(runs["jacobi"]["plant.z_s"] - runs["gauss-seidel"]["plant.z_s"])))
+    assert diffs[0] > 0
+    # both are first-order methods that differ by O(h): halving h halves their difference
+    assert diffs[1] < 0.7 * diffs[0] and diffs[2] < 0.7 * diffs[1]
+
+
+def test_two_runs_give_bit_identical_results(tmp_path):
+    sc = scenario.load(PAPER).with_changes(stop_time=2.0)
+    cosim.simulate(sc, out_dir=tmp_path / "a")
+    cosim.simulate(sc, out_dir=tmp_path / "b")
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "b" / "results.csv").read_bytes()
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def test_fmu_failure_keeps_results_and_names_instance_call_time(tmp_path):
+    sc = _write(
+        tmp_path / "collapse.toml",
+        f"""
+system = "{(ROOT / "scenarios" / "paper-loop.ssd").as_posix()}"
+[experiment]
+stop_time = 1.0
+[parameters.plant]
+z_s_init = -0.17
+zdot_s_init = -3.0
+pressure_init = "absolute"
+P_init = 101325.0
+[parameters.controller]
+variant = "passive"
+""",
+    )
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "orchestrator.cli", "run", str(sc), "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert "plant: fmi2DoStep returned fmi2Discard at t = " in proc.stderr
+    assert "bellow collapsed at t = " in proc.stderr and "Traceback" not in proc.stderr
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["run"]["complete"] is False and "fmi2DoStep" in meta["run"]["error"]
+    res = read_csv(out / "results.csv")
+    assert 1 <= len(res) < 1001 and np.all(np.isfinite(res["plant.P"]))
+    assert "INCOMPLETE RUN" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize(
+    "text, fragments",
+    [
+        (
+            "system = 'paper-loop.ssd'\n[master]\nstep = -1\nalgorithm = 'rk4'\nbogus = 1\n",
+            [
+                "master.step = -1: must be > 0",
+                "master.algorithm = 'rk4': must be one of jacobi, gauss-seidel",
+                "master.bogus: unknown key",
+            ],
+        ),
+        (
+            "system = 'paper-loop.ssd'\n[parameters.plant]\nm_s0 = -5.0\n[parameters.tyre]\nk = 1\n",
+            ["PlantParams.m_s0 = -5.0: must be > 0", "parameters.tyre: no component 'tyre'"],
+        ),
+        (
+            "system = 'paper-loop.ssd'\n[output]\nvariables = ['plant.nothing']\n",
+            ["'plant.nothing' is not a Real output of plant"],
+        ),
+        ("system = = 1", ["not valid TOML"]),
+        ("system = 'missing.ssd'\n", ["no such file"]),
+    ],
+)
+def test_bad_scenarios_exit_2_with_every_problem(tmp_path, capsys, text, fragments):
+    path = _write(tmp_path / "bad.toml", text)
+    (tmp_path / "paper-loop.ssd").write_text(
+        (ROOT / "scenarios" / "paper-loop.ssd")
+        .read_text()
+        .replace("../fmus/build/", (ROOT / "fmus" / "build").as_posix() + "/")
+    )
+    assert main(["run", str(path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err
+    for f in fragments:
+        assert f in err, err
