@@ -4,7 +4,7 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: demo test lint build clean
+.PHONY: demo test build baseline clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -25,6 +25,10 @@ test: $(STAMP)
 	$(BIN)/ruff check fmus controller orchestrator tests benchmarks
 	$(BIN)/ruff format --check fmus controller orchestrator tests benchmarks
 	$(BIN)/python -m pytest -q
+
+# refresh the committed regression baseline on purpose (then commit tests/data with a reason)
+baseline: $(STAMP)
+	$(BIN)/pneucosim reference scenarios/paper-sine.toml --out runs/baseline --baseline tests/data
 
 clean:
 	rm -rf fmus/build runs .pytest_cache

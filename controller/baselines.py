@@ -117,7 +117,10 @@ def cfc_initial_state(y, g: ControllerGains) -> list[float]:
 
 
 def cfc_rhs(t: float, x, y, g: ControllerGains) -> list[float]:
-    law = CfcLaw(x, y, g)
+    return cfc_derivatives(x, CfcLaw(x, y, g), g)
+
+
+def cfc_derivatives(x, law: CfcLaw, g: ControllerGains) -> list[float]:
     d1 = command_filter.rhs(x[0], x[1], law.alpha1, g.rho_m, g.o_m)
     d2 = command_filter.rhs(x[2], x[3], law.alpha2, g.rho_m, g.o_m)
     mu1, mu2, mu3 = x[4], x[5], x[6]

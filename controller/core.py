@@ -77,6 +77,24 @@ def _command(state: ControllerState, y, t: float, g: ControllerGains):
     return 0.0, False, False, None
 
 
+def continuous(x, y, t: float, g: ControllerGains):
+    """The controller as a continuous-time system: ``(u, dx/dt)`` for ODE state ``x`` and measurement ``y``.
+
+    Used by the monolithic reference, which integrates it together with the plant; ``step`` integrates the
+    same derivatives with ``y`` held.
+    """
+    v = g.variant
+    if v == "proposed":
+        law = proposed.Law(x, y[0], t, g)
+        return law.u, proposed.derivatives(x, law, g)
+    if v == "back_cfc":
+        law = baselines.CfcLaw(x, y, g)
+        return law.u, baselines.cfc_derivatives(x, law, g)
+    if v in ("backstepping", "back_ppf"):
+        return baselines.backstepping_law(y, t, g, use_ppf=(v == "back_ppf"))[0], []
+    return 0.0, []
+
+
 def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains):
     """Advance the controller from ``t`` over ``dt`` with ``y`` held; return ``(u(t + dt), new_state)``."""
     n = substeps(dt, gains.max_internal_step)

@@ -112,7 +112,11 @@ def initial_state(y1: float, t: float, g: ControllerGains) -> list[float]:
 
 def rhs(t: float, x, y, g: ControllerGains) -> list[float]:
     """Derivative of the flat controller state with the measurement ``y`` held."""
-    law = Law(x, y[0], t, g)
+    return derivatives(x, Law(x, y[0], t, g), g)
+
+
+def derivatives(x, law: Law, g: ControllerGains) -> list[float]:
+    """Derivative of the flat controller state, given its algebraic signals ``law``."""
     xh, xhh = x[XH], x[XHH]
     gu = law.ghat * law.u
     dxh = observer_rhs(xh, law.xt1, law.f2, law.f3, gu, (g.a1, g.a2, g.a3))

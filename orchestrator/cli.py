@@ -78,17 +78,13 @@ def _default_out(name: str) -> Path:
 
 
 def _cmd_run(args) -> int:
-    from orchestrator import cosim, metrics, report, scenario
+    from orchestrator import cosim, report, scenario
 
     sc = scenario.load(args.scenario)
     out = Path(args.out) if args.out else _default_out(sc.name)
     with StopFlag() as stop:
         result = cosim.simulate(sc, out_dir=out, stop=stop, progress=Progress(sc.name, not args.quiet))
-    m = metrics.compute(result.signals)
-    m["complete"] = result.complete
-    import json
-
-    (out / "metrics.json").write_text(json.dumps(m, indent=2, sort_keys=True) + "\n")
+    m = _write_metrics(result, out)
     rep = report.run_report(result, m, out)
     if not args.quiet:
         print(f"wrote {out / 'results.csv'}, {out / 'metrics.json'}, {out / 'metadata.json'}, {rep}")
@@ -97,6 +93,96 @@ def _cmd_run(args) -> int:
         print(f"pneucosim: results up to the failure are in {out}", file=sys.stderr)
         return EXIT_INTERRUPTED if stop.requested else EXIT_FAILED
     return 0
+
+
+def _write_metrics(result, out: Path) -> dict:
+    import json
+
+    from orchestrator import metrics
+
+    m = metrics.compute(result.signals)
+    m["complete"] = result.complete
+    (out / "metrics.json").write_text(json.dumps(m, indent=2, sort_keys=True) + "\n")
+    return m
+
+
+def _cmd_reference(args) -> int:
+    from orchestrator import reference, report, scenario
+
+    sc = scenario.load(args.scenario)
+    out = Path(args.out) if args.out else _default_out(f"{sc.name}-reference")
+    tol = reference.Tolerances(method=args.method, rtol=args.rtol)
+    result = reference.simulate(sc, tolerances=tol, out_dir=out)
+    m = _write_metrics(result, out)
+    report.run_report(result, m, out)
+    if args.baseline:
+        from orchestrator import baseline
+
+        for path in baseline.write(result, m, Path(args.baseline)):
+            print(f"wrote baseline {path}")
+    print(
+        f"wrote {out / 'results.csv'}, {out / 'metrics.json'} ({tol.method}, rtol {tol.rtol:g}, "
+        f"{result.metadata['reference']['rhs_calls']} rhs calls, {result.metadata['reference']['wall_time']:.1f} s)"
+    )
+    if not result.complete:
+        print(f"pneucosim: reference incomplete: {result.error}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
+def _parse_thresholds(items) -> dict:
+    out = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or "." not in name:
+            raise ScenarioError("--threshold", [f"{item!r}: expected component.variable=max_error"])
+    return out
+
+
+def _parse_steps(text):
+    try:
+        steps = [float(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        steps = []
+    if len(steps) < 2 or any(not (s > 0) for s in steps):
+        raise ScenarioError(
+            "--steps", [f"{text!r}: expected at least two positive step sizes, e.g. 4e-3,2e-3,1e-3"]
+        )
+    return steps
+
+
+def _cmd_regress(args) -> int:
+    from orchestrator import regress, scenario
+
+    sc = scenario.load(args.scenario)
+    steps = _parse_steps(args.steps) if args.steps else list(sc.regress_steps)
+    horizon = args.horizon if args.horizon is not None else (sc.regress_horizon or sc.stop_time)
+    largest = max(steps)
+    problems = [
+        f"step {h:g} does not divide the largest step {largest:g}"
+        for h in steps
+        if abs(largest / h - round(largest / h)) > 1e-9
+    ]
+    if abs(horizon / largest - round(horizon / largest)) > 1e-9:
+        problems.append(f"horizon {horizon:g} s is not a whole number of the largest step {largest:g} s")
+    if problems:
+        raise ScenarioError(args.scenario, problems)
+    sc = sc.with_changes(stop_time=sc.start_time + horizon)
+    out = Path(args.out) if args.out else _default_out(f"{sc.name}-regress")
+    progress = (lambda h: print(f"  h = {h:g} s done", file=sys.stderr)) if not args.quiet else None
+    result = regress.regress(sc, steps, progress=progress)
+    files = regress.write(result, out)
+    print(regress.table(result))
+    print("wrote " + ", ".join(str(f) for f in files))
+    thresholds = {**sc.thresholds, **_parse_thresholds(args.threshold)}
+    bad = regress.violations(result, thresholds)
+    for line in bad:
+        print(f"pneucosim: regression threshold exceeded: {line}", file=sys.stderr)
+    return EXIT_FAILED if bad else 0
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -112,6 +198,34 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default runs/<scenario>-<timestamp>/)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("reference", help="solve the scenario's closed loop as one ODE (solve_ivp)")
+    p.add_argument("scenario")
+    p.add_argument("--out", help="output folder (default runs/<scenario>-reference-<timestamp>/)")
+    p.add_argument("--method", default="DOP853", choices=["DOP853", "RK45", "LSODA", "Radau", "BDF"])
+    p.add_argument("--rtol", type=float, default=1e-10)
+    p.add_argument(
+        "--baseline", metavar="DIR", help="also write the downsampled regression baseline into DIR"
+    )
+    p.set_defaults(func=_cmd_reference)
+
+    p = sub.add_parser("regress", help="co-simulation error vs step size against the reference")
+    p.add_argument("scenario")
+    p.add_argument(
+        "--steps", help="comma-separated communication steps [s] (default: the scenario's [regress])"
+    )
+    p.add_argument(
+        "--horizon", type=float, help="simulated time [s] (default: the scenario's [regress] horizon)"
+    )
+    p.add_argument(
+        "--threshold",
+        action="append",
+        metavar="VAR=MAX",
+        help="fail (exit 1) if the max error of VAR at the smallest step exceeds MAX; repeatable",
+    )
+    p.add_argument("--out", help="output folder")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_regress)
     return parser
 
 

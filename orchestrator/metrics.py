@@ -6,7 +6,7 @@ high-pass at f1 = 0.4 Hz and low-pass at f2 = 100 Hz, Q = 1/sqrt(2)), an acceler
 
     H_h = s^2/(s^2 + w1 s/Q1 + w1^2)        H_l = w2^2/(s^2 + w2 s/Q2 + w2^2)
     H_t = (s + w3) w4^2 / ((s^2 + w4 s/Q4 + w4^2) w3)
-    H_s = (s^2 + w5 s/Q5 + w5^2) w6^2 / ((s^2 + w6 s/Q6 + w6^2) w5^2)
+    H_s = (s^2 + w5 s/Q5 + w5^2) / (s^2 + w6 s/Q6 + w6^2)
 
 The weighted RMS applies the filter to the recorded acceleration (bilinear transform at the recording rate).
 """
@@ -40,10 +40,7 @@ def wk_analog() -> tuple[np.ndarray, np.ndarray]:
     hh = ([1.0, 0.0, 0.0], [1.0, w["f1"] / p["Q1"], w["f1"] ** 2])
     hl = ([w["f2"] ** 2], [1.0, w["f2"] / p["Q2"], w["f2"] ** 2])
     ht = ([w["f4"] ** 2 / w["f3"], w["f4"] ** 2], [1.0, w["f4"] / p["Q4"], w["f4"] ** 2])
-    hs = (
-        [w["f6"] ** 2 / w["f5"] ** 2, w["f6"] ** 2 / w["f5"] ** 2 * w["f5"] / p["Q5"], w["f6"] ** 2],
-        [1.0, w["f6"] / p["Q6"], w["f6"] ** 2],
-    )
+    hs = ([1.0, w["f5"] / p["Q5"], w["f5"] ** 2], [1.0, w["f6"] / p["Q6"], w["f6"] ** 2])
     num, den = np.array([1.0]), np.array([1.0])
     for b, a in (hh, hl, ht, hs):
         num, den = np.polymul(num, b), np.polymul(den, a)

@@ -67,10 +67,14 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
     lines = [f"# {result.scenario.name}", "", result.scenario.description or "", ""]
     if not result.complete:
         lines += [f"**INCOMPLETE RUN** — {result.error}", ""]
-    m = meta["master"]
+    if "master" in meta:
+        m = meta["master"]
+        how = f"Co-simulation, {m['algorithm']}, step {m['step']} s, {m['start_time']}–{m['stop_time']} s"
+    else:
+        r = meta["reference"]
+        how = f"Monolithic reference, solve_ivp {r['method']}, rtol {r['rtol']:g}, {r['rhs_calls']} rhs calls"
     lines += [
-        f"Algorithm {m['algorithm']}, step {m['step']} s, {m['start_time']}–{m['stop_time']} s; "
-        f"wall time {meta['run']['wall_time']:.2f} s.",
+        f"{how}; wall time {meta['run']['wall_time']:.2f} s.",
         "",
         "| metric | value |",
         "|---|---|",

@@ -7,7 +7,7 @@
     [experiment]   start_time = 0.0, stop_time = 10.0
     [master]       algorithm = "jacobi" | "gauss-seidel", step = 1e-3 [s], step_timeout = 0 [s wall, 0 = none]
     [output]       interval = 1e-3 [s], variables = ["plant.z_s", ...]
-    [regress]      steps = [...], thresholds = { "plant.z_s" = 1e-3, ... }   (max error allowed by `regress`)
+    [regress]      steps = [...] [s], horizon = 2.0 [s], thresholds = { "plant.z_s" = 1e-3, ... } (max errors)
     [parameters.<component>]  <parameter> = <value>    (on top of the SSD's bindings)
 
 Parsed once into a frozen ``Scenario``; every problem in the file is reported together, each naming the key,
@@ -76,6 +76,7 @@ class Scenario:
     record: tuple = DEFAULT_RECORD
     parameters: dict = field(default_factory=dict)  #: component -> {parameter: value}
     regress_steps: tuple = (4e-3, 2e-3, 1e-3, 5e-4)
+    regress_horizon: float | None = None  #: stop time for `regress` (None: the scenario's stop_time)
     thresholds: dict = field(default_factory=dict)  #: "component.variable" -> max abs error
 
     @property
@@ -93,7 +94,7 @@ _KEYS = {
     "experiment": {"start_time", "stop_time"},
     "master": {"algorithm", "step", "step_timeout"},
     "output": {"interval", "variables"},
-    "regress": {"steps", "thresholds"},
+    "regress": {"steps", "horizon", "thresholds"},
 }
 
 
@@ -223,6 +224,10 @@ def from_dict(data: dict, path: Path) -> Scenario:
             vals = [_number(problems, "regress.steps[]", s, positive=True) for s in steps]
             if all(v is not None for v in vals):
                 kw["regress_steps"] = tuple(vals)
+    if "horizon" in reg:
+        v = _number(problems, "regress.horizon", reg["horizon"], positive=True)
+        if v is not None:
+            kw["regress_horizon"] = v
     if "thresholds" in reg:
         th = reg["thresholds"]
         if not isinstance(th, dict):

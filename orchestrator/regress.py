@@ -1,0 +1,125 @@
+"""Regression of the co-simulation against the monolithic reference: error vs communication step.
+
+For each step ``h`` the scenario is co-simulated (its algorithm, zero-order hold) and compared with one
+reference solution on the common output grid (the largest step). Reported per variable: max and RMS error,
+and the observed convergence order between successive steps, ``log(e_i/e_{i+1}) / log(h_i/h_{i+1})``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator import cosim, reference
+from orchestrator.scenario import Scenario
+
+VARIABLES = ("plant.z_s", "plant.zddot_s", "plant.P", "controller.u")
+
+
+def regress(
+    scenario: Scenario, steps, *, variables=VARIABLES, tolerances=reference.Tolerances(), progress=None
+) -> dict:
+    """Run the reference once and the co-simulation at every step; return the error table."""
+    steps = sorted(steps, reverse=True)
+    grid = steps[0]
+    base = scenario.with_changes(output_interval=grid, record=tuple(variables))
+    t0 = time.perf_counter()
+    ref = reference.simulate(base.with_changes(step=grid), tolerances=tolerances)
+    ref_wall = time.perf_counter() - t0
+    rows = []
+    for h in steps:
+        t0 = time.perf_counter()
+        run = cosim.simulate(base.with_changes(step=h))
+        wall = time.perf_counter() - t0
+        row = {"step": h, "wall_time": wall, "complete": run.complete, "error_message": run.error}
+        n = min(len(run.signals["time"]), len(ref.signals["time"]))
+        for v in variables:
+            e = run.signals[v][:n] - ref.signals[v][:n]
+            row[v] = {"max": float(np.max(np.abs(e))), "rms": float(np.sqrt(np.mean(e * e)))}
+        rows.append(row)
+        if progress:
+            progress(h)
+    for prev, row in zip(rows, rows[1:]):
+        for v in variables:
+            a, b = prev[v]["max"], row[v]["max"]
+            row[v]["order"] = (
+                math.log(a / b) / math.log(prev["step"] / row["step"]) if a > 0 and b > 0 else None
+            )
+    return {
+        "scenario": scenario.name,
+        "horizon": [scenario.start_time, scenario.stop_time],
+        "algorithm": scenario.algorithm,
+        "variables": list(variables),
+        "reference": {
+            "method": tolerances.method,
+            "rtol": tolerances.rtol,
+            "wall_time": ref_wall,
+            "rhs_calls": ref.metadata["reference"]["rhs_calls"],
+            "complete": ref.complete,
+        },
+        "rows": rows,
+    }
+
+
+def table(result: dict) -> str:
+    """The error table as Markdown."""
+    vs = result["variables"]
+    head = "| step [s] | " + " | ".join(f"{v} max / rms / order" for v in vs) + " | wall [s] |"
+    lines = [head, "|" + "---|" * (len(vs) + 2)]
+    for row in result["rows"]:
+        cells = []
+        for v in vs:
+            d = row[v]
+            order = d.get("order")
+            cells.append(f"{d['max']:.3g} / {d['rms']:.3g} / {'—' if order is None else f'{order:.2f}'}")
+        lines.append(f"| {row['step']:g} | " + " | ".join(cells) + f" | {row['wall_time']:.2f} |")
+    return "\n".join(lines)
+
+
+def violations(result: dict, thresholds: dict) -> list[str]:
+    """Errors beyond the thresholds at the smallest step (``"component.variable" -> max abs error``)."""
+    last = result["rows"][-1]
+    out = []
+    for v, limit in thresholds.items():
+        if v in last and last[v]["max"] > limit:
+            out.append(f"{v}: max error {last[v]['max']:.3g} > threshold {limit:g} at h = {last['step']:g} s")
+    return out
+
+
+def plot(result: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    hs = np.array([r["step"] for r in result["rows"]])
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for v in result["variables"]:
+        e = np.array([r[v]["max"] for r in result["rows"]])
+        if e[0] > 0 and np.all(e > 0):  # a variable the run never moved (passive command) has no curve
+            ax.loglog(hs, e / e[0], "o-", label=v)
+    ax.loglog(hs, hs / hs[0], "k--", lw=0.8, label="order 1")
+    ax.loglog(hs, (hs / hs[0]) ** 2, "k:", lw=0.8, label="order 2")
+    ax.set_xlabel("communication step h [s]")
+    ax.set_ylabel("max error / max error at largest h")
+    ax.set_title(f"{result['scenario']}: co-simulation vs reference")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write(result: dict, out_dir: Path) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "regress.json").write_text(json.dumps(result, indent=2) + "\n")
+    (out_dir / "regress.md").write_text(
+        f"# {result['scenario']}: regression\n\n{table(result)}\n\n![error vs step](regress.png)\n"
+    )
+    return [out_dir / "regress.json", out_dir / "regress.md", plot(result, out_dir / "regress.png")]

@@ -1,0 +1,124 @@
+"""The monolithic reference, checked against itself, the co-simulation's convergence to it, and the
+committed regression baseline."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator import baseline, reference, regress, scenario
+from orchestrator.cli import main
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parent.parent
+SCEN = {
+    "passive": "paper-sine-passive",
+    "backstepping": "paper-sine-backstepping",
+    "back_cfc": "paper-sine-back-cfc",
+    "back_ppf": "paper-sine-back-ppf",
+    "proposed": "paper-sine",
+}
+VARS = ("plant.z_s", "plant.zddot_s", "plant.P", "controller.u")
+
+
+def _load(variant: str) -> scenario.Scenario:
+    return scenario.load(ROOT / "scenarios" / f"{SCEN[variant]}.toml")
+
+
+@pytest.mark.parametrize("variant", ["backstepping", "proposed"])
+def test_reference_two_solvers_agree(variant):
+    sc = _load(variant).with_changes(stop_time=2.0, record=VARS)
+    a = reference.simulate(sc, tolerances=reference.Tolerances("DOP853", 1e-10)).signals
+    b = reference.simulate(sc, tolerances=reference.Tolerances("LSODA", 1e-9, 10.0)).signals
+    # stated bound: both solutions agree within 1e-7 m, 1e-3 m/s^2, 10 Pa and 0.1 V over 2 s; the
+    # co-simulation errors tested below are 3 to 4 orders of magnitude larger
+    for name, bound in zip(VARS, (1e-7, 1e-3, 10.0, 0.1)):
+        assert np.max(np.abs(a[name] - b[name])) < bound, name
+
+
+@pytest.mark.parametrize("variant", list(SCEN))
+def test_cosimulation_converges_at_first_order(variant):
+    """Jacobi with zero-order hold, on each variant's [regress] steps and horizon (see the scenario files and
+    the README for why those): the max error of z_s, zddot_s and P and the RMS error of the command shrink
+    with an observed order in [0.8, 1.3] between successive steps."""
+    sc = _load(variant)
+    sc = sc.with_changes(stop_time=sc.regress_horizon)
+    result = regress.regress(sc, sc.regress_steps)
+    rows = result["rows"]
+    assert all(r["complete"] for r in rows)
+    for prev, row in zip(rows, rows[1:]):
+        for v in VARS:
+            norm = "rms" if v == "controller.u" else "max"
+            if variant == "passive" and v == "controller.u":
+                assert row[v]["max"] == 0.0
+                continue
+            e0, e1 = prev[v][norm], row[v][norm]
+            order = np.log(e0 / e1) / np.log(prev["step"] / row["step"])
+            assert 0.8 <= order <= 1.3, (
+                f"{v} ({norm}) order {order:.2f} between h = {prev['step']} and {row['step']}"
+            )
+
+
+def test_regress_command_table_plot_and_threshold_exit(tmp_path, capsys):
+    sc = ROOT / "scenarios" / "paper-sine-passive.toml"
+    out = tmp_path / "reg"
+    code = main(
+        [
+            "regress",
+            str(sc),
+            "--horizon",
+            "0.4",
+            "--steps",
+            "4e-3,2e-3",
+            "--out",
+            str(out),
+            "--quiet",
+            "--threshold",
+            "plant.z_s=1e-9",
+        ]
+    )
+    captured = capsys.readouterr()
+    assert code == 1 and "regression threshold exceeded: plant.z_s" in captured.err
+    assert (
+        "| 0.004 |" in captured.out and (out / "regress.png").is_file() and (out / "regress.json").is_file()
+    )
+    assert (
+        main(
+            [
+                "regress",
+                str(sc),
+                "--horizon",
+                "0.4",
+                "--steps",
+                "4e-3,2e-3",
+                "--out",
+                str(out),
+                "--quiet",
+                "--threshold",
+                "plant.z_s=1",
+            ]
+        )
+        == 0
+    )
+
+
+def test_committed_baseline_still_holds():
+    """The paper scenario's reference (10 s) against tests/data. Stated tolerance: 1e-7 m, 1e-4 m/s^2, 0.1 Pa,
+    1e-2 V on the 10 ms samples and 1e-6 relative on the metrics. Refresh on purpose with `make baseline`."""
+    from orchestrator import metrics
+
+    sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
+    result = reference.simulate(sc)
+    stored, meta = baseline.read(ROOT / "tests" / "data", sc.name)
+    every = round(baseline.PERIOD / sc.output_interval)
+    np.testing.assert_array_equal(result.signals["time"][::every], stored["time"])
+    for name, tol in zip(baseline.SIGNALS, (1e-7, 1e-4, 0.1, 1e-2)):
+        np.testing.assert_allclose(
+            result.signals[name][::every], stored[name], rtol=0, atol=tol, err_msg=name
+        )
+    m = metrics.compute(result.signals)
+    for key, value in meta["metrics"].items():
+        if isinstance(value, float) and key in m:
+            assert m[key] == pytest.approx(value, rel=1e-6), key
