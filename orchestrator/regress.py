@@ -21,9 +21,15 @@ VARIABLES = ("plant.z_s", "plant.zddot_s", "plant.P", "controller.u")
 
 
 def regress(
-    scenario: Scenario, steps, *, variables=VARIABLES, tolerances=reference.Tolerances(), progress=None
+    scenario: Scenario,
+    steps,
+    *,
+    variables=VARIABLES,
+    tolerances: reference.Tolerances | None = None,
+    progress=None,
 ) -> dict:
     """Run the reference once and the co-simulation at every step; return the error table."""
+    tolerances = tolerances or reference.Tolerances()
     steps = sorted(steps, reverse=True)
     grid = steps[0]
     base = scenario.with_changes(output_interval=grid, record=tuple(variables))
