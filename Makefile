@@ -19,7 +19,8 @@ build: $(STAMP)
 
 demo: build
 	$(BIN)/pneucosim run scenarios/paper-sine.toml --out runs/demo
-	@echo "report: runs/demo/report.md"
+	$(BIN)/pneucosim compare scenarios/paper-sine.toml --out runs/demo --quiet
+	@echo "report: runs/demo/report.md (the paper scenario; its last section compares the five controllers)"
 
 test: $(STAMP)
 	$(BIN)/ruff check fmus controller orchestrator tests benchmarks

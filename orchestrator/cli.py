@@ -185,6 +185,32 @@ def _cmd_regress(args) -> int:
     return EXIT_FAILED if bad else 0
 
 
+def _cmd_compare(args) -> int:
+    from orchestrator import compare, scenario
+
+    sc = scenario.load(args.scenario)
+    variants = args.variants.split(",") if args.variants else list(compare.VARIANTS)
+    import controller
+
+    bad = [v for v in variants if v not in controller.VARIANTS]
+    if bad:
+        raise ScenarioError(
+            "--variants", [f"{v!r}: unknown variant (allowed: {', '.join(controller.VARIANTS)})" for v in bad]
+        )
+    out = Path(args.out) if args.out else _default_out(f"{sc.name}-compare")
+    progress = (lambda v: print(f"  {v} done", file=sys.stderr)) if not args.quiet else None
+    result = compare.compare(
+        sc, variants, out_dir=out / "runs", with_reference=not args.no_reference, progress=progress
+    )
+    files = compare.write(result, out)
+    print(compare.markdown_block(result))
+    print("wrote " + ", ".join(str(f) for f in files[:2]) + f" and {len(files) - 2} figures")
+    if args.readme:
+        changed = compare.update_readme(Path(args.readme), result)
+        print(f"{'updated' if changed else 'unchanged'}: {args.readme}")
+    return 0 if all(m["complete"] for m in result["variants"].values()) else EXIT_FAILED
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pneucosim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -226,6 +252,17 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_regress)
+
+    p = sub.add_parser("compare", help="run every controller variant on a scenario and compare them")
+    p.add_argument("scenario")
+    p.add_argument(
+        "--variants", help="comma-separated (default: passive,backstepping,back_cfc,back_ppf,proposed)"
+    )
+    p.add_argument("--out", help="output folder")
+    p.add_argument("--readme", help="update this README's generated comparison block")
+    p.add_argument("--no-reference", action="store_true", help="skip the monolithic reference per variant")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_compare)
     return parser
 
 

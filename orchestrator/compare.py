@@ -1,0 +1,234 @@
+"""``pneucosim compare``: one co-simulation per controller variant, a comparison table and overlaid figures,
+and the paper's claims side by side with what this physics gives.
+
+The Markdown this writes into the README between ``<!-- compare:<scenario>:begin -->`` and
+``<!-- compare:<scenario>:end -->`` is produced by the command (``--readme README.md``); a test checks it
+is current.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from orchestrator import cosim, metrics, report
+from orchestrator.scenario import Scenario
+
+VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
+LABELS = {
+    "passive": "Passive",
+    "backstepping": "Backstepping",
+    "back_cfc": "Back-CFC",
+    "back_ppf": "Back-PPF",
+    "proposed": "Proposed (Table 2)",
+}
+#: (key, column title, format)
+COLUMNS = (
+    ("rms_acceleration", "RMS acc. [m/s²]", "{:.3f}"),
+    ("rms_acceleration_after_2s", "RMS acc. t>2 s [m/s²]", "{:.3f}"),
+    ("reduction_vs_passive", "reduction vs passive [%]", "{:+.1f}"),
+    ("wk_rms_acceleration", "W_k RMS acc. [m/s²]", "{:.3f}"),
+    ("max_abs_rsd", "max abs RSD", "{:.2f}"),
+    ("max_abs_rsd_after_2s", "max abs RSD t>2 s", "{:.2f}"),
+    ("max_rtf", "max RTF", "{:.2f}"),
+    ("rms_command", "RMS u [V]", "{:.3g}"),
+    ("max_abs_command", "max abs u [V]", "{:.3g}"),
+    ("rms_applied_voltage", "RMS u applied [V]", "{:.2f}"),
+    ("max_abs_applied_voltage", "max abs u applied [V]", "{:.2f}"),
+    ("settling_time", "abs z_s < 1 mm from [s]", "{:.2f}"),
+    ("ppf_violations", "PPF violations", "{}"),
+)
+
+
+def variant_scenario(sc: Scenario, variant: str, controller: str = "controller") -> Scenario:
+    params = {k: dict(v) for k, v in sc.parameters.items()}
+    params.setdefault(controller, {})["variant"] = variant
+    return sc.with_changes(parameters=params, name=f"{sc.name}-{variant}")
+
+
+def _metrics(run) -> dict:
+    m = metrics.compute(run.signals)
+    after = run.signals["time"] >= 2.0
+    if "plant.RSD" in run.signals and after.any():
+        m["max_abs_rsd_after_2s"] = float(abs(run.signals["plant.RSD"][after]).max())
+        m["max_rtf_after_2s"] = float(abs(run.signals["plant.RTF"][after]).max())
+    m["complete"], m["error"] = run.complete, run.error
+    return m
+
+
+def _reductions(results: dict):
+    ref = results.get("passive", {}).get("rms_acceleration")
+    for m in results.values():
+        if ref and m.get("rms_acceleration") is not None:
+            m["reduction_vs_passive"] = 100.0 * (1.0 - m["rms_acceleration"] / ref)
+
+
+def compare(
+    sc: Scenario,
+    variants=VARIANTS,
+    *,
+    out_dir: Path | None = None,
+    with_reference: bool = True,
+    progress=None,
+) -> dict:
+    """Co-simulate every variant (and solve its monolithic reference); return metrics and signals.
+
+    The reference separates what the controller does from what the co-simulation's coupling delay (about
+    two communication steps around the loop with Jacobi) does to it.
+    """
+    from orchestrator import reference
+
+    results, signals, refs = {}, {}, {}
+    for v in variants:
+        vs = variant_scenario(sc, v)
+        run = cosim.simulate(vs, out_dir=(Path(out_dir) / v) if out_dir else None)
+        results[v], signals[v] = _metrics(run), run.signals
+        if with_reference:
+            refs[v] = _metrics(reference.simulate(vs))
+        if progress:
+            progress(v)
+    _reductions(results)
+    _reductions(refs)
+    return {
+        "scenario": sc.name,
+        "description": sc.description,
+        "step": sc.step,
+        "algorithm": sc.algorithm,
+        "variants": results,
+        "reference": refs,
+        "signals": signals,
+    }
+
+
+def _cell(m: dict, key: str, fmt: str) -> str:
+    v = m.get(key)
+    if v is None:
+        return "never" if key == "settling_time" else "—"
+    return fmt.format(v)
+
+
+def table(result: dict, which: str = "variants") -> str:
+    lines = ["| variant | " + " | ".join(c[1] for c in COLUMNS) + " |", "|---" * (len(COLUMNS) + 1) + "|"]
+    for v, m in result[which].items():
+        name = LABELS.get(v, v) + ("" if m.get("complete") else " (incomplete)")
+        lines.append(f"| {name} | " + " | ".join(_cell(m, k, f) for k, _, f in COLUMNS) + " |")
+    return "\n".join(lines)
+
+
+def claims(result: dict) -> str:
+    """The paper's claims next to what pneucosim measures (only where the paper's five variants ran)."""
+    cols = [result["variants"]] + ([result["reference"]] if result.get("reference") else [])
+    if not all(v in r for r in cols for v in VARIANTS):
+        return ""
+    texts = [_claims(r) for r in cols]
+    head = f"| claim | paper | pneucosim co-simulation ({result['algorithm']}, h = {result['step']:g} s) |"
+    sep = "|---|---|---|"
+    if len(texts) > 1:
+        head += " pneucosim monolithic reference |"
+        sep += "---|"
+    lines = [head, sep]
+    for i, (a, b, _) in enumerate(texts[0]):
+        lines.append(f"| {a} | {b} | " + " | ".join(t[i][2] for t in texts) + " |")
+    return "\n".join(lines)
+
+
+def _claims(r: dict) -> list:
+    p = r["proposed"]
+    by_acc = sorted(VARIANTS, key=lambda v: r[v]["rms_acceleration"])
+    by_u = sorted([v for v in VARIANTS if v != "passive"], key=lambda v: r[v]["rms_command"])
+    settle = p.get("settling_time")
+    rows = [
+        (
+            "RMS body acceleration, proposed vs passive",
+            "70.6 % lower",
+            f"{p['reduction_vs_passive']:+.1f} % "
+            f"({p['rms_acceleration']:.3f} vs {r['passive']['rms_acceleration']:.3f} m/s²)",
+        ),
+        (
+            "convergence of z_s",
+            "to zero by t ≈ 2.0 s",
+            "abs z_s < 1 mm for good from "
+            + (f"t = {settle:.2f} s" if settle is not None else "never (within the run)"),
+        ),
+        (
+            "RSD < 1 (proposed)",
+            "yes",
+            f"max abs RSD {p['max_abs_rsd']:.2f} (t = 0: z_s(0)/z_M = 1.25), "
+            f"{p.get('max_abs_rsd_after_2s', float('nan')):.2f} after 2 s",
+        ),
+        ("RTF < 1 (proposed)", "yes", f"max RTF {p['max_rtf']:.2f}"),
+        ("smallest control voltage", "proposed", " < ".join(LABELS[v] for v in by_u) + " (RMS command)"),
+        ("ranking by RMS acceleration", "proposed best", " < ".join(LABELS[v] for v in by_acc)),
+        ("PPF bounds kept (proposed)", "yes", f"{p.get('ppf_violations_sampled', 0)} samples outside"),
+    ]
+    return rows
+
+
+def markdown_block(result: dict) -> str:
+    parts = [
+        f"Scenario `{result['scenario']}`: {result['description']}",
+        "",
+        f"Co-simulation ({result['algorithm']}, h = {result['step']:g} s):",
+        "",
+        table(result),
+    ]
+    if result.get("reference"):
+        parts += [
+            "",
+            "Monolithic reference (same equations, nothing held over a step):",
+            "",
+            table(result, "reference"),
+        ]
+    c = claims(result)
+    if c:
+        parts += ["", c]
+    return "\n".join(parts)
+
+
+def write(result: dict, out_dir: Path) -> list[Path]:
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = report.figures(
+        {LABELS.get(v, v): s for v, s in result["signals"].items()},
+        out_dir,
+        bounds={"proposed": result["signals"].get("proposed", {})},
+    )
+    js = out_dir / "comparison.json"
+    js.write_text(
+        json.dumps({k: v for k, v in result.items() if k != "signals"}, indent=2, sort_keys=True) + "\n"
+    )
+    md = out_dir / "comparison.md"
+    md.write_text(
+        f"# Comparison: {result['scenario']}\n\n{markdown_block(result)}\n\n"
+        + "\n\n".join(f"![{f.stem}]({f.name})" for f in files)
+        + "\n"
+    )
+    rep = out_dir / "report.md"
+    if rep.is_file() and "## Comparison of the controllers" not in rep.read_text():
+        rep.write_text(
+            rep.read_text() + f"\n## Comparison of the controllers\n\n{markdown_block(result)}\n\n"
+            "Figures: see [comparison.md](comparison.md).\n"
+        )
+    return [js, md, *files]
+
+
+def render_readme(text: str, result: dict) -> str:
+    """``text`` with the scenario's generated comparison block replaced."""
+    begin, end = f"<!-- compare:{result['scenario']}:begin -->", f"<!-- compare:{result['scenario']}:end -->"
+    if begin not in text or end not in text:
+        from orchestrator.errors import ScenarioError
+
+        raise ScenarioError("--readme", [f"no {begin} ... {end} block to update"])
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{markdown_block(result)}\n{end}{tail}"
+
+
+def update_readme(readme: Path, result: dict) -> bool:
+    """Replace the scenario's generated block in the README; return True if it changed."""
+    text = readme.read_text()
+    new = render_readme(text, result)
+    if new != text:
+        readme.write_text(new)
+        return True
+    return False
