@@ -211,6 +211,14 @@ def _cmd_compare(args) -> int:
     return 0 if all(m["complete"] for m in result["variants"].values()) else EXIT_FAILED
 
 
+def _cmd_export_ssp(args) -> int:
+    from orchestrator import scenario, ssp_export
+
+    path = ssp_export.export(scenario.load(args.scenario), Path(args.out))
+    print(f"wrote {path}")
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pneucosim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -263,6 +271,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-reference", action="store_true", help="skip the monolithic reference per variant")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("export-ssp", help="write the scenario's system as a standard SSP archive")
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True, help="the .ssp file to write")
+    p.set_defaults(func=_cmd_export_ssp)
     return parser
 
 

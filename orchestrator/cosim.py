@@ -170,6 +170,13 @@ class Cosimulation:
             for k, v in self.params.get(s.name, {}).items():
                 s.set_start(k, v)
             s.enter_init()
+        if sc.initial_exchange == "single-pass":
+            # one pass in signal-flow order in Initialization Mode, nothing after: inputs upstream of a
+            # feedback keep their start values for the first step (what fmpy's container FMU does)
+            algorithm.initial_exchange(sweeps=1, settle=False)
+            for s in self.slaves:
+                s.exit_init()
+            return
         algorithm.initial_exchange()
         for s in self.slaves:
             s.exit_init()

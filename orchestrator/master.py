@@ -69,12 +69,17 @@ class Algorithm:
         """``t_n`` [s] from the integer step count."""
         return (self.t0_ns + n * self.h_ns) / 1e9
 
-    def initial_exchange(self, sweeps: int | None = None):
-        """Propagate outputs through the connections in signal-flow order until chains of feedthrough settle."""
+    def initial_exchange(self, sweeps: int | None = None, *, settle: bool = True):
+        """Propagate outputs through the connections in signal-flow order: ``sweeps`` passes (default: one
+        per slave, so chains of direct feedthrough settle), then, if ``settle``, every input is set once more
+        from the final outputs."""
         for _ in range(sweeps or len(self.slaves)):
             for s in self.slaves:
                 s.push_inputs()
                 s.pull_outputs()
+        if settle:
+            for s in self.slaves:
+                s.push_inputs()
 
     def step(self, n: int):
         """Advance every slave from ``t_n`` to ``t_{n+1}``."""
@@ -88,18 +93,19 @@ class Algorithm:
 
 
 class Jacobi(Algorithm):
-    """Every slave gets the outputs of ``t_n`` (zero-order hold), then all step, then all outputs are read."""
+    """Every slave steps with the inputs it was given at ``t_n`` (zero-order hold); then all outputs are read
+    and every input is set from them for the next step."""
 
     name = "jacobi"
 
     def _step_impl(self, t, h):
         slaves = self.slaves
         for s in slaves:
-            s.push_inputs()
-        for s in slaves:
             s.slave.do_step(t, h)
         for s in slaves:
             s.pull_outputs()
+        for s in slaves:
+            s.push_inputs()
 
 
 class GaussSeidel(Algorithm):

@@ -5,7 +5,8 @@
     system = "paper-loop.ssd"                # SSP system description, relative to this file
 
     [experiment]   start_time = 0.0, stop_time = 10.0
-    [master]       algorithm = "jacobi" | "gauss-seidel", step = 1e-3 [s], step_timeout = 0 [s wall, 0 = none]
+    [master]       algorithm = "jacobi" | "gauss-seidel", step = 1e-3 [s], step_timeout = 0 [s wall, 0 = none],
+                   initial_exchange = "iterate" | "single-pass"
     [output]       interval = 1e-3 [s], variables = ["plant.z_s", ...]
     [regress]      steps = [...] [s], horizon = 2.0 [s], thresholds = { "plant.z_s" = 1e-3, ... } (max errors)
     [parameters.<component>]  <parameter> = <value>    (on top of the SSD's bindings)
@@ -28,6 +29,7 @@ except ModuleNotFoundError:  # Python 3.10
 from orchestrator.errors import ScenarioError
 
 ALGORITHMS = ("jacobi", "gauss-seidel")
+INITIAL_EXCHANGE = ("iterate", "single-pass")
 DEFAULT_RECORD = (
     "road.z_r",
     "plant.z_s",
@@ -71,6 +73,7 @@ class Scenario:
     stop_time: float = 10.0
     step: float = 1e-3
     algorithm: str = "jacobi"
+    initial_exchange: str = "iterate"  #: "iterate" until feedthrough settles, or one "single-pass"
     step_timeout: float = 0.0
     output_interval: float = 1e-3
     record: tuple = DEFAULT_RECORD
@@ -92,7 +95,7 @@ class Scenario:
 _KEYS = {
     "": {"name", "description", "system", "experiment", "master", "output", "parameters", "regress"},
     "experiment": {"start_time", "stop_time"},
-    "master": {"algorithm", "step", "step_timeout"},
+    "master": {"algorithm", "step", "step_timeout", "initial_exchange"},
     "output": {"interval", "variables"},
     "regress": {"steps", "horizon", "thresholds"},
 }
@@ -204,6 +207,12 @@ def from_dict(data: dict, path: Path) -> Scenario:
             problems.append(f"master.algorithm = {alg!r}: must be one of {', '.join(ALGORITHMS)}")
         else:
             kw["algorithm"] = alg
+    if "initial_exchange" in master:
+        v = master["initial_exchange"]
+        if v not in INITIAL_EXCHANGE:
+            problems.append(f"master.initial_exchange = {v!r}: must be one of {', '.join(INITIAL_EXCHANGE)}")
+        else:
+            kw["initial_exchange"] = v
     if "variables" in out:
         variables = out["variables"]
         if (
