@@ -9,11 +9,11 @@ never hidden.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from controller import baselines, ppf, proposed
 from controller.params import ControllerGains
-from fmus.integrators import rk4, substeps
+from fmus.integrators import rk4_step, substeps
 from fmus.validation import StateError
 
 #: names of ``outputs(...)``, in order
@@ -45,10 +45,6 @@ class ControllerState:
     ppf_violation_time: float = 0.0  #: time spent outside the PPF bounds [s]
     guard_active: int = 0  #: sub-steps that started with theta_G^T S_G below its guard
     guard_active_time: float = 0.0  #: time with the guard active [s]
-
-
-def _rhs(variant: str):
-    return {"proposed": proposed.rhs, "back_cfc": baselines.cfc_rhs}.get(variant)
 
 
 def init(gains: ControllerGains, y=(0.0, 0.0, 0.0, 0.0, 0.0), t: float = 0.0) -> ControllerState:
@@ -95,20 +91,25 @@ def continuous(x, y, t: float, g: ControllerGains):
     return 0.0, []
 
 
-def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains):
-    """Advance the controller from ``t`` over ``dt`` with ``y`` held; return ``(u(t + dt), new_state)``."""
+def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGains) -> ControllerState:
+    """Advance the controller from ``t`` over ``dt`` with ``y`` held (RK4 sub-steps); the new state."""
     n = substeps(dt, gains.max_internal_step)
     h = dt / n
-    rhs = _rhs(gains.variant)
+    v = gains.variant
     x = state.x
     nv = ng = 0
     for i in range(n):
         ti = t + i * h
-        _, violated, guarded, _ = _command(replace(state, x=x), y, ti, gains)
-        nv += violated
-        ng += guarded
-        if rhs is not None:
-            x = rk4(rhs, ti, x, h, 1, y, gains)
+        if v == "proposed":
+            # the first RK4 stage's signals are the sub-step's start: its event flags are counted there
+            law = proposed.Law(x, y[0], ti, gains)
+            nv += law.violated
+            ng += law.guarded
+            x = rk4_step(proposed.rhs, ti, x, h, y, gains, k1=proposed.derivatives(x, law, gains))
+        elif v == "back_cfc":
+            x = rk4_step(baselines.cfc_rhs, ti, x, h, y, gains)
+        elif v in ("backstepping", "back_ppf"):
+            nv += baselines.backstepping_law(y, ti, gains, use_ppf=(v == "back_ppf"))[1]
     new = ControllerState(
         tuple(x),
         state.ppf_violations + nv,
@@ -119,6 +120,12 @@ def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains)
     for value in new.x:
         if not math.isfinite(value):
             raise StateError(f"controller state became non-finite at t = {t + dt:.9g} s")
+    return new
+
+
+def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains):
+    """Advance the controller from ``t`` over ``dt`` with ``y`` held; return ``(u(t + dt), new_state)``."""
+    new = advance(state, y, t, dt, gains)
     return _command(new, y, t + dt, gains)[0], new
 
 

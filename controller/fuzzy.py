@@ -8,6 +8,7 @@ memberships. So ``S(x1, x2, x5) = n(x1) (x) n(x2) (x) n(x5)`` (outer product, ru
 from __future__ import annotations
 
 import math
+from operator import mul
 
 
 def memberships(x: float, s: float) -> tuple[float, float, float]:
@@ -28,12 +29,17 @@ def normalized(x: float, s: float) -> tuple[float, float, float]:
 
 def basis(*factors: tuple[float, ...]) -> list[float]:
     """Normalised basis (15) over the rule grid of the given per-input normalised memberships."""
-    out = [1.0]
-    for n in factors:
-        out = [a * b for a in out for b in n]
+    out = list(factors[0])
+    for n in factors[1:]:
+        out = extend(out, n)
     return out
+
+
+def extend(grid: list[float], n: tuple[float, ...]) -> list[float]:
+    """The basis of one more input: every rule of ``grid`` times each membership of ``n`` (rule order i, j, k)."""
+    return [a * b for a in grid for b in n]
 
 
 def dot(theta, s) -> float:
     """``theta^T S`` (16)."""
-    return sum([a * b for a, b in zip(theta, s)])
+    return sum(map(mul, theta, s))

@@ -44,7 +44,7 @@ class AdaptiveFuzzyController(PneucosimSlave):
         if not self._stepped:  # no time has passed: start from the measurement the master gave us
             self._ctrl = controller.init(self.params, y, t)
             self._stepped = True
-        _, self._ctrl = controller.step(self._ctrl, y, t, dt, self.params)
+        self._ctrl = controller.advance(self._ctrl, y, t, dt, self.params)
 
     def _outputs(self, t):
         y = self._inputs()

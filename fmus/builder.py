@@ -68,9 +68,29 @@ def _digest(spec: FmuSpec) -> str:
     return h.hexdigest()
 
 
+def pythonfmu_builder():
+    """pythonfmu's ``FmuBuilder`` from the installed package.
+
+    A pythonfmu FMU loaded into this process puts its own resources folder (which bundles a copy of
+    pythonfmu without the binaries) first on ``sys.path``; if pythonfmu was first imported through it, the
+    builder would pack FMUs without binaries. Such a stale import is dropped and pythonfmu re-imported.
+    """
+    import sys
+
+    mod = sys.modules.get("pythonfmu")
+    if mod is not None and not (Path(mod.__file__).parent / "resources" / "binaries").is_dir():
+        for name in [n for n in sys.modules if n == "pythonfmu" or n.startswith("pythonfmu.")]:
+            del sys.modules[name]
+        bundled = str(Path(mod.__file__).parent.parent)
+        sys.path[:] = [p for p in sys.path if p != bundled]
+    from pythonfmu.builder import FmuBuilder
+
+    return FmuBuilder
+
+
 def build_one(spec: FmuSpec, out_dir: Path) -> Path:
     """Build one FMU into ``out_dir`` and return its path."""
-    from pythonfmu.builder import FmuBuilder  # imported here: only building needs pythonfmu's builder
+    FmuBuilder = pythonfmu_builder()
 
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="pneucosim_stage_") as tmp:

@@ -17,6 +17,19 @@ def substeps(dt: float, max_step: float) -> int:
     return max(1, math.ceil(dt / max_step - 1e-9))
 
 
+def rk4_step(rhs: Callable, t: float, x, h: float, u, p, k1=None) -> list[float]:
+    """One classical Runge-Kutta step of size ``h``; ``k1`` may be given if the caller already evaluated
+    ``rhs(t, x, u, p)`` (the controller does, to read its event flags at the step's start)."""
+    hh = 0.5 * h
+    if k1 is None:
+        k1 = rhs(t, x, u, p)
+    k2 = rhs(t + hh, [a + hh * b for a, b in zip(x, k1)], u, p)
+    k3 = rhs(t + hh, [a + hh * b for a, b in zip(x, k2)], u, p)
+    k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3)], u, p)
+    h6 = h / 6.0
+    return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+
+
 def rk4(rhs: Callable, t: float, x: Sequence[float], dt: float, n: int, u, p) -> list[float]:
     """Advance ``x' = rhs(t, x, u, p)`` from ``t`` over ``dt`` with ``n`` classical Runge-Kutta steps.
 
@@ -25,15 +38,6 @@ def rk4(rhs: Callable, t: float, x: Sequence[float], dt: float, n: int, u, p) ->
     """
     h = dt / n
     x = list(x)
-    m = len(x)
     for i in range(n):
-        ti = t + i * h
-        k1 = rhs(ti, x, u, p)
-        x2 = [x[j] + 0.5 * h * k1[j] for j in range(m)]
-        k2 = rhs(ti + 0.5 * h, x2, u, p)
-        x3 = [x[j] + 0.5 * h * k2[j] for j in range(m)]
-        k3 = rhs(ti + 0.5 * h, x3, u, p)
-        x4 = [x[j] + h * k3[j] for j in range(m)]
-        k4 = rhs(ti + h, x4, u, p)
-        x = [x[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]) for j in range(m)]
+        x = rk4_step(rhs, t + i * h, x, h, u, p)
     return x

@@ -245,7 +245,9 @@ def simulate(
             n_steps // every + 1,
         )
         cosim.initialize(algorithm)
+        t_loop = time.perf_counter()
         steps_done = stepping_loop(algorithm, n_steps, [recorder], stop=stop, progress=progress)
+        meta["loop_wall_time"] = time.perf_counter() - t_loop
         complete = steps_done == n_steps
         if not complete:
             error = f"interrupted at t = {scenario.start_time + steps_done * scenario.step:.9g} s"
@@ -260,6 +262,7 @@ def simulate(
         "complete": complete,
         "error": error,
         "steps_done": steps_done,
+        "loop_wall_time": meta.pop("loop_wall_time", None),
         "simulated_until": scenario.start_time + steps_done * scenario.step,
         "wall_time": time.perf_counter() - t_wall,
     }

@@ -260,7 +260,9 @@ class FmuSlave:
                     pass
             if self._instantiated:
                 self._instantiated = False
-                self.fmu.freeInstance()
+                # free the instance but keep the shared library loaded: unloading a pythonfmu binary while
+                # the interpreter still holds objects it created corrupts the heap at exit (seen once here)
+                self.fmu.fmi2FreeInstance(self.c)
         finally:
             shutil.rmtree(self._dir, ignore_errors=True)
             _LOGS.pop(getattr(self, "_env", None), None)

@@ -163,3 +163,15 @@ def test_bad_scenarios_exit_2_with_every_problem(tmp_path, capsys, text, fragmen
     assert str(path) in err
     for f in fragments:
         assert f in err, err
+
+
+def test_in_process_pure_models_reproduce_the_cosimulation_bit_for_bit():
+    """The FMU wrappers add nothing: the same pure functions stepped in the master's Jacobi order, without
+    FMI, give the co-simulation's numbers exactly (also the yardstick of benchmarks/bench_master.py)."""
+    from orchestrator import inprocess
+
+    sc = scenario.load(PAPER).with_changes(stop_time=1.0)
+    ours = cosim.simulate(sc).signals
+    pure = inprocess.run(sc)
+    for name in ("plant.z_s", "controller.u", "plant.P", "valve.mdot"):
+        np.testing.assert_array_equal(pure[name], ours[name], err_msg=name)

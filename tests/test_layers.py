@@ -36,6 +36,7 @@ def test_pure_modules_know_nothing_of_fmi(path):
     allowed = {
         "__future__",
         "math",
+        "operator",
         "dataclasses",
         "collections",
         "typing",

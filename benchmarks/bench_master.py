@@ -1,0 +1,123 @@
+"""Cost per macro step of the paper closed loop (4 FMUs, h = 1 ms, 10 s) for pneucosim's master, the same pure
+models in-process without FMI, libcosim on the same FMUs, an fmpy container FMU of the same FMUs, and the
+bare FMI call floor (the same interfaces on FMUs that do nothing). Medians over repeated runs; ratios are
+measured in this one run.
+
+    .venv/bin/python benchmarks/bench_master.py [--repeats 3] [--stop 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from benchmarks import null_fmus  # noqa: E402
+from benchmarks.common import machine, median_time, write  # noqa: E402
+from orchestrator import cosim, inprocess, peers, scenario  # noqa: E402
+from orchestrator.system import write_ssd  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--stop", type=float, default=10.0)
+    args = ap.parse_args(argv)
+    sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=args.stop)
+    n = sc.n_steps
+    system, mds, params = cosim.load_system(sc)
+    rows = {}
+
+    def per_step(label, fn, note=""):
+        med, times, out = median_time(fn, args.repeats)
+        rows[label] = {"median_s": med, "runs_s": times, "per_step_us": 1e6 * med / n, "note": note}
+        print(
+            f"  {label:<34} {1e6 * med / n:9.1f} us/step   ({med:.2f} s median of {args.repeats})", flush=True
+        )
+        return out
+
+    print(f"paper loop, h = {sc.step} s, {sc.stop_time} s = {n} steps")
+    per_step(
+        "pneucosim master (whole run)", lambda: cosim.simulate(sc), "load, instantiate, init, step, record"
+    )
+    loop_times = []
+
+    def master_loop():
+        r = cosim.simulate(sc)
+        loop_times.append(r.metadata["run"]["loop_wall_time"])
+
+    per_step("pneucosim master (stepping loop)", master_loop)
+    rows["pneucosim master (stepping loop)"]["median_s"] = sorted(loop_times)[len(loop_times) // 2]
+    rows["pneucosim master (stepping loop)"]["per_step_us"] = (
+        1e6 * rows["pneucosim master (stepping loop)"]["median_s"] / n
+    )
+    print(f"    (stepping loop alone: {rows['pneucosim master (stepping loop)']['per_step_us']:.1f} us/step)")
+    per_step(
+        "pure models in-process, no FMI", lambda: inprocess.run(sc), "same arithmetic, bit-identical result"
+    )
+    per_step(
+        "libcosim (same FMUs)", lambda: peers.run_libcosim(sc, system, params, mds), "fixed-step, observer on"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        record = list(sc.record)
+        container = peers.fmpy_container(system, mds, record, sc.step, tmp / "container.fmu")
+        from fmpy import simulate_fmu
+
+        per_step(
+            "fmpy container_fmu (same FMUs)",
+            lambda: simulate_fmu(
+                str(container),
+                stop_time=sc.stop_time,
+                step_size=sc.step,
+                output_interval=sc.step,
+                output=record,
+            ),
+        )
+        nulls = null_fmus.build(tmp / "null")
+        null_system = system.__class__(
+            tmp / "null.ssd",
+            system.name,
+            tuple(
+                c.__class__(c.name, nulls[mds[c.name].modelName], c.source_text, {}, c.connectors)
+                for c in system.components
+            ),
+            system.connections,
+        )
+        (tmp / "null.ssd").write_bytes(
+            write_ssd(
+                null_system,
+                sources={c.name: f"null/{nulls[mds[c.name].modelName].name}" for c in system.components},
+                parameters={},
+                start=0.0,
+                stop=sc.stop_time,
+                step=sc.step,
+            )
+        )
+        null_sc = sc.with_changes(system=tmp / "null.ssd", parameters={})
+        per_step(
+            "FMI floor (FMUs doing nothing)",
+            lambda: cosim.simulate(null_sc, build=False),
+            "doStep + get/set through pythonfmu and ctypes, recorder on",
+        )
+    base = rows["pneucosim master (stepping loop)"]["per_step_us"]
+    print("\nratios to pneucosim's stepping loop:")
+    for label, r in rows.items():
+        r["ratio_to_master_loop"] = r["per_step_us"] / base
+        print(f"  {label:<34} {r['ratio_to_master_loop']:6.2f}x")
+    rtf = sc.stop_time / rows["pneucosim master (whole run)"]["median_s"]
+    print(f"\nreal-time factor of the whole run: {rtf:.2f}x")
+    path = write(
+        "bench_master",
+        {"machine": machine(), "steps": n, "step": sc.step, "rows": rows, "real_time_factor": rtf},
+    )
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""FMUs that do nothing, with the paper loop's exact interfaces: the floor of the FMI calls themselves
+(doStep + get/set through pythonfmu and ctypes) for ``bench_master``."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+TEMPLATE = '''from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Real
+
+
+class {cls}(Fmi2Slave):
+    """Does nothing: same inputs and outputs as {model}."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        for name in {inputs!r}:
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.input))
+        for name in {outputs!r}:
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact))
+
+    def do_step(self, current_time, step_size):
+        return True
+'''
+
+
+def build(out: Path) -> dict[str, Path]:
+    """Build one null FMU per pneucosim FMU into ``out``; model name -> path."""
+    from fmus.builder import pythonfmu_builder
+
+    FmuBuilder = pythonfmu_builder()
+    from fmus.adaptive_fuzzy_controller_fmu import AdaptiveFuzzyController
+    from fmus.pneumatic_quarter_car_fmu import PneumaticQuarterCar
+    from fmus.proportional_valve_fmu import ProportionalValve
+    from fmus.road_profile_fmu import RoadProfile
+
+    paths = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for cls in (RoadProfile, PneumaticQuarterCar, AdaptiveFuzzyController, ProportionalValve):
+            name = f"Null{cls.__name__}"
+            script = Path(tmp) / f"null_{cls.__name__.lower()}_fmu.py"
+            script.write_text(
+                TEMPLATE.format(
+                    cls=name, model=cls.__name__, inputs=list(cls.INPUTS), outputs=list(cls.OUTPUTS)
+                )
+            )
+            paths[cls.__name__] = Path(
+                FmuBuilder.build_FMU(script, dest=out / f"{name}.fmu", needsExecutionTool=False)
+            )
+    return paths
