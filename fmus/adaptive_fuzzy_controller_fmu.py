@@ -35,6 +35,10 @@ class AdaptiveFuzzyController(PneucosimSlave):
         "guard_active_time": "time with the theta_G guard active [s]",
     }
 
+    FEEDTHROUGH = {
+        name: ("z_s", "zdot_s", "z_u", "zdot_u", "x5") for name in ("u", "e1", "xhat1", "xhat2", "xhat5")
+    }
+
     def _initialize(self, p):
         self._stepped = False
         self._ctrl = controller.init(p, self._inputs(), self._t)

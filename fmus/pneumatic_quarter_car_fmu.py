@@ -29,6 +29,8 @@ class PneumaticQuarterCar(PneucosimSlave):
         "L": "bellow height [m]",
     }
 
+    FEEDTHROUGH = {"F_t": ("z_r", "zdot_r"), "RTF": ("z_r", "zdot_r")}
+
     def _initialize(self, p):
         self._x = plant.initial_state(p)
         plant.check_state(self._t, self._x, p)

@@ -18,6 +18,8 @@ class ProportionalValve(PneucosimSlave):
         "u_dz": "voltage after the dead zone, before saturation [V]",
     }
 
+    FEEDTHROUGH = {"mdot": ("u", "P"), "u_applied": ("u",), "u_dz": ("u",)}
+
     def _initialize(self, p):
         self._v = 0.0
 

@@ -40,6 +40,9 @@ class PneucosimSlave(Fmi2Slave):
     INPUTS: dict = {}
     #: output name -> description with unit
     OUTPUTS: dict = {}
+    #: output name -> the inputs it depends on directly (written as ModelStructure dependencies, so that a
+    #: master can tell algebraic loops from feedback through states); unlisted outputs depend on no input
+    FEEDTHROUGH: dict = {}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -70,6 +73,15 @@ class PneucosimSlave(Fmi2Slave):
             )
         self._input_names = tuple(self.INPUTS)
         self._output_names = tuple(self.OUTPUTS)
+
+    def to_xml(self, model_options=None):
+        root = super().to_xml(model_options or {})
+        index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
+        for unknown in root.iter("Unknown"):
+            name = list(self.vars.values())[int(unknown.get("index")) - 1].name
+            deps = self.FEEDTHROUGH.get(name, ())
+            unknown.set("dependencies", " ".join(str(index[d]) for d in deps))
+        return root
 
     def _register(self, var):
         self.register_variable(var)

@@ -102,6 +102,7 @@ def _write_metrics(result, out: Path) -> dict:
 
     m = metrics.compute(result.signals)
     m["complete"] = result.complete
+    m["events"] = result.metadata.get("events", [])
     (out / "metrics.json").write_text(json.dumps(m, indent=2, sort_keys=True) + "\n")
     return m
 
@@ -211,6 +212,18 @@ def _cmd_compare(args) -> int:
     return 0 if all(m["complete"] for m in result["variants"].values()) else EXIT_FAILED
 
 
+def _cmd_check(args) -> int:
+    from orchestrator import cosim, scenario
+
+    sc = scenario.load(args.scenario)
+    system, mds, params = cosim.load_system(sc)
+    print(
+        f"{args.scenario}: ok ({len(system.components)} components, {len(system.connections)} connections, "
+        f"{sc.n_steps} steps of {sc.step:g} s, {sc.algorithm})"
+    )
+    return 0
+
+
 def _cmd_export_ssp(args) -> int:
     from orchestrator import scenario, ssp_export
 
@@ -271,6 +284,10 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-reference", action="store_true", help="skip the monolithic reference per variant")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("check", help="validate a scenario and its system against the FMUs, run nothing")
+    p.add_argument("scenario")
+    p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("export-ssp", help="write the scenario's system as a standard SSP archive")
     p.add_argument("scenario")

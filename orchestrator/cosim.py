@@ -60,6 +60,43 @@ def versions() -> dict:
     return out
 
 
+#: failure messages of the physics -> event name
+_FAULTS = (
+    ("bellow collapsed", "bellow_collapse"),
+    ("pressure out of range", "pressure_out_of_range"),
+    ("is not finite", "non_finite_input"),
+    ("non-finite output", "non_finite_output"),
+    ("timeout:", "step_timeout"),
+    ("became non-finite", "controller_diverged"),
+)
+
+
+def events(signals: dict, error: str | None) -> list[dict]:
+    """Named events of a run: the physical or numerical fault that stopped it, and the controller's
+    PPF-bound violations and theta_G guard activity (first time and count), from the recorded counters."""
+    out = []
+    t = signals.get("time")
+    for name, event in (
+        ("controller.ppf_violations", "ppf_bound_violated"),
+        ("controller.guard_active", "thetaG_guard_active"),
+    ):
+        counter = signals.get(name)
+        if counter is not None and len(counter) and counter[-1] > 0:
+            first = int(np.argmax(counter > 0))
+            out.append(
+                {
+                    "event": event,
+                    "first_time": float(t[first]),
+                    "count": int(counter[-1]),
+                    "note": "controller sub-steps that started in this condition",
+                }
+            )
+    if error:
+        kind = next((e for key, e in _FAULTS if key in error), "fmu_failure")
+        out.append({"event": kind, "message": error.splitlines()[0], "detail": error})
+    return out
+
+
 def prepare_fmus(system: SystemDescription) -> list[Path]:
     """Build pneucosim's own FMUs if the system uses them and they are missing or stale."""
     from fmus import builder
@@ -153,6 +190,9 @@ class Cosimulation:
                 slots[(c.name, name)] = offset + i
             offset += len(outs)
         self.slots = slots
+        self.names = [None] * offset  #: (instance, variable) of each entry of Y
+        for key, i in slots.items():
+            self.names[i] = key
         self.Y = np.zeros(offset)
         self.io = []
         for slave, (name, outs, off) in zip(self.slaves, layout):
@@ -245,8 +285,20 @@ def simulate(
             n_steps // every + 1,
         )
         cosim.initialize(algorithm)
+        if scenario.step_timeout > 0:
+            import threading
+
+            if threading.current_thread() is threading.main_thread():
+                for s in cosim.slaves:
+                    s.timeout = scenario.step_timeout
+            else:
+                meta["warnings"] = [
+                    "master.step_timeout is not enforced off the main thread (no SIGALRM there)"
+                ]
         t_loop = time.perf_counter()
-        steps_done = stepping_loop(algorithm, n_steps, [recorder], stop=stop, progress=progress)
+        steps_done = stepping_loop(
+            algorithm, n_steps, [recorder], stop=stop, progress=progress, names=cosim.names
+        )
         meta["loop_wall_time"] = time.perf_counter() - t_loop
         complete = steps_done == n_steps
         if not complete:
@@ -267,6 +319,7 @@ def simulate(
         "wall_time": time.perf_counter() - t_wall,
     }
     signals = recorder.result() if recorder else {"time": np.zeros(0)}
+    meta["events"] = events(signals, error)
     if out_dir is not None:
         (out_dir / "metadata.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
     return RunResult(scenario, signals, meta, out_dir, complete, error)

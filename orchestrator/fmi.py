@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import ctypes
+import functools
 import shutil
 import tempfile
 import zipfile
@@ -31,11 +32,31 @@ from fmpy.fmi2 import (
 
 from orchestrator.errors import CosimError, FmuRefused
 
+
+class StepTimeout(TimeoutError):
+    """Raised by the step watchdog inside the FMU's code."""
+
+
 STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
 LOG_LINES = 200  #: log lines kept per instance for error messages
 
 
 def check_archive(path: Path):
+    """See ``_check_archive``; cached per file path, size and modification time."""
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        return _check_archive(path)
+    return _check_archive_cached(str(path), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=256)
+def _check_archive_cached(path: str, size: int, mtime: int):
+    return _check_archive(Path(path))
+
+
+def _check_archive(path: Path):
     """Refuse an FMU archive before loading it; return its model description.
 
     Raises
@@ -61,6 +82,18 @@ def check_archive(path: Path):
         raise FmuRefused(f"{path}: not an FMU (not a zip archive: {exc})") from exc
     if "modelDescription.xml" not in names:
         raise FmuRefused(f"{path}: not an FMU (no modelDescription.xml)")
+    from xml.etree import ElementTree
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            root = ElementTree.fromstring(zf.read("modelDescription.xml"))
+    except ElementTree.ParseError as exc:
+        raise FmuRefused(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from exc
+    version = root.get("fmiVersion")
+    if version != "2.0":
+        raise FmuRefused(f"{path}: FMI version {version!r}; only FMI 2.0 is supported")
+    if root.find("CoSimulation") is None:
+        raise FmuRefused(f"{path}: not a Co-Simulation FMU (only FMI 2.0 CS is supported)")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain exceptions for malformed XML
@@ -231,10 +264,47 @@ class FmuSlave:
 
     def do_step(self, t: float, h: float):
         self.time = t
-        status = self._do_step(self.c, t, h, 1)
+        if self.timeout:
+            status = self._timed_step(t, h)
+        else:
+            status = self._do_step(self.c, t, h, 1)
         if status > 1:
             self._fail("fmi2DoStep", status, t)
         self.time = t + h
+
+    #: wall-clock limit of one fmi2DoStep [s], 0 = none (the scenario's ``master.step_timeout``)
+    timeout = 0.0
+
+    def _timed_step(self, t: float, h: float) -> int:
+        """fmi2DoStep under a SIGALRM watchdog: the handler raises inside whatever Python code runs (a
+        pythonfmu FMU's ``do_step`` included, which turns it into fmi2Fatal)."""
+        import signal
+
+        fired = []
+
+        def alarm(signum, frame):
+            fired.append(True)
+            raise StepTimeout(f"fmi2DoStep exceeded {self.timeout:g} s")
+
+        old = signal.signal(signal.SIGALRM, alarm)
+        signal.setitimer(signal.ITIMER_REAL, self.timeout)
+        try:
+            status = self._do_step(self.c, t, h, 1)
+        except StepTimeout:
+            status = 4
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, old)
+        if fired:
+            self._fatal = True
+            raise CosimError(
+                self.name,
+                "fmi2DoStep",
+                t,
+                f"timeout: no return within {self.timeout:g} s of wall time (master.step_timeout)",
+                list(self.log)[-5:],
+            )
+        return status
 
     # ---- state ---------------------------------------------------------------------------------------------
     def get_state(self) -> fmi2FMUstate:
@@ -258,6 +328,10 @@ class FmuSlave:
                     self.fmu.terminate()
                 except Exception:
                     pass
+            if self._instantiated and self._fatal:
+                # FMI 2.0 allows no call at all after fmi2Fatal, fmi2FreeInstance included (freeing a
+                # pythonfmu instance that raised can crash the process): the instance is abandoned
+                self._instantiated = False
             if self._instantiated:
                 self._instantiated = False
                 # free the instance but keep the shared library loaded: unloading a pythonfmu binary while

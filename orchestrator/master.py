@@ -124,23 +124,34 @@ ALGORITHMS = {cls.name: cls for cls in (Jacobi, GaussSeidel)}
 
 
 class Recorder:
-    """Keeps chosen entries of ``Y`` every ``every`` steps; streams them to a CSV file as it goes.
+    """Keeps chosen entries of ``Y`` every ``every`` steps and streams them to a CSV file as it goes.
 
     Rows are written with ``repr`` (shortest round-trip form), so a CSV read back is bit-identical and two
     runs of the same scenario give identical files. At most ``flush_rows`` rows are lost to a hard crash; an
-    ordinary failure or interrupt flushes everything.
+    ordinary failure or interrupt flushes everything. Results larger than ``memory_limit`` bytes are not
+    kept in memory at all (memory stays flat however long the run); ``result()`` then reads the file back.
     """
 
     def __init__(
-        self, path, names: list[str], index: list[int], every: int, n_rows: int, flush_rows: int = 500
+        self,
+        path,
+        names: list[str],
+        index: list[int],
+        every: int,
+        n_rows: int,
+        flush_rows: int = 500,
+        memory_limit: int = 64 * 2**20,
     ):
         self.path = path
         self.names = list(names)
         self.index = np.asarray(index, dtype=np.intp)
         self.every = every
-        self.data = np.empty((n_rows, len(names) + 1))
-        self.rows = 0
-        self._written = 0
+        width = len(names) + 1
+        self.keep = path is None or n_rows * width * 8 <= memory_limit
+        self.data = np.empty((n_rows if self.keep else flush_rows, width))
+        self.rows = 0  #: rows observed
+        self._written = 0  #: rows written to the file
+        self._base = 0  #: row number of data[0] (streaming mode)
         self._flush_rows = flush_rows
         self._file = open(path, "w") if path is not None else None
         if self._file:
@@ -149,7 +160,7 @@ class Recorder:
     def observe(self, n: int, t: float, Y: np.ndarray):
         if n % self.every:
             return
-        row = self.data[self.rows]
+        row = self.data[self.rows - self._base]
         row[0] = t
         np.take(Y, self.index, out=row[1:])
         self.rows += 1
@@ -159,11 +170,16 @@ class Recorder:
     def flush(self):
         if not self._file:
             return
-        lines = [",".join(map(repr, r.tolist())) for r in self.data[self._written : self.rows]]
+        lines = [
+            ",".join(map(repr, r.tolist()))
+            for r in self.data[self._written - self._base : self.rows - self._base]
+        ]
         if lines:
             self._file.write("\n".join(lines) + "\n")
             self._file.flush()
         self._written = self.rows
+        if not self.keep:
+            self._base = self.rows
 
     def close(self):
         self.flush()
@@ -173,26 +189,37 @@ class Recorder:
 
     def result(self) -> dict:
         """Recorded signals as ``{"time": array, name: array, ...}``."""
-        d = self.data[: self.rows]
+        if self.keep:
+            d = self.data[: self.rows]
+        else:
+            d = np.loadtxt(self.path, delimiter=",", skiprows=1, ndmin=2)
         out = {"time": d[:, 0]}
         out.update({n: d[:, i + 1] for i, n in enumerate(self.names)})
         return out
 
 
-def stepping_loop(algorithm: Algorithm, n_steps: int, observers, *, stop=None, progress=None):
+def stepping_loop(algorithm: Algorithm, n_steps: int, observers, *, stop=None, progress=None, names=None):
     """Run ``n_steps`` communication steps, observing ``Y`` at every communication point.
 
     Returns the number of steps completed. ``stop()`` returning True ends the loop early (Ctrl-C);
-    ``progress(n, n_steps)`` is called about a hundred times.
+    ``progress(n, n_steps)`` is called about a hundred times. If ``names`` (one ``(instance, variable)`` per
+    entry of ``Y``) is given, a NaN or infinite output stops the run with a ``CosimError`` naming it.
     """
     Y = algorithm.slaves[0].Y if algorithm.slaves else np.zeros(0)
     report_every = max(1, n_steps // 100)
+    isfinite = np.isfinite
     for obs in observers:
         obs.observe(0, algorithm.time(0), Y)
     for n in range(n_steps):
         if stop is not None and stop():
             return n
         algorithm.step(n)
+        if names is not None and not isfinite(Y).all():
+            i = int(np.nonzero(~isfinite(Y))[0][0])
+            inst, var = names[i]
+            raise CosimError(
+                inst, "fmi2GetReal", algorithm.time(n + 1), f"non-finite output {var} = {float(Y[i])!r}"
+            )
         for obs in observers:
             obs.observe(n + 1, algorithm.time(n + 1), Y)
         if progress is not None and (n + 1) % report_every == 0:

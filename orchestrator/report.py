@@ -42,7 +42,8 @@ def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None) -> list[Pa
         ax.set_xlabel("t [s]")
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc="upper right")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="upper right")
         fig.tight_layout()
         path = out_dir / f"{stem}.png"
         fig.savefig(path, dpi=110)
@@ -79,7 +80,13 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
         "| metric | value |",
         "|---|---|",
     ]
-    lines += [f"| {k} | {_fmt(v)} |" for k, v in metrics.items()]
+    lines += [f"| {k} | {_fmt(v)} |" for k, v in metrics.items() if k != "events"]
+    if meta.get("events"):
+        lines += ["", "Events:", ""] + [
+            f"- **{e['event']}**: "
+            + ", ".join(f"{k} {v}" for k, v in e.items() if k not in ("event", "detail"))
+            for e in meta["events"]
+        ]
     lines.append("")
     for f in files:
         lines += [f"![{f.stem}]({f.name})", ""]
