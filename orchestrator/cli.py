@@ -212,9 +212,41 @@ def _cmd_compare(args) -> int:
     return 0 if all(m["complete"] for m in result["variants"].values()) else EXIT_FAILED
 
 
+def _cmd_sweep(args) -> int:
+    from orchestrator import sweep as sw
+
+    sweep = sw.load(args.sweep)
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
+    out = Path(args.out) if args.out else _default_out(f"{sweep.path.stem}")
+    n_cases = len(sweep.cases())
+    done = len(sw.read_rows(out)) if out.exists() else 0
+    if not args.quiet:
+        where = (
+            args.scheduler
+            or f"a local cluster of {args.workers or __import__('os').cpu_count()} worker processes"
+        )
+        print(f"{n_cases} cases ({done} already in {out}), on {where}", file=sys.stderr)
+    rows = sw.run(
+        sweep, out, workers=args.workers, scheduler=args.scheduler, progress=Progress("sweep", not args.quiet)
+    )
+    failed = [r for r in rows if r["status"] != "ok"]
+    print(f"wrote {out / 'sweep.csv'}: {len(rows)} cases, {len(failed)} not ok")
+    for r in failed[:10]:
+        print(f"  case {r['case']} {r['status']}: {r['error']}", file=sys.stderr)
+    return 0
+
+
 def _cmd_check(args) -> int:
     from orchestrator import cosim, scenario
 
+    if scenario.is_sweep_file(args.scenario):
+        from orchestrator import sweep as sw
+
+        sweep = sw.load(args.scenario)
+        cosim.load_system(scenario.load(sweep.base))
+        print(f"{args.scenario}: ok (sweep of {len(sweep.cases())} cases over {len(sweep.axes)} axes)")
+        return 0
     sc = scenario.load(args.scenario)
     system, mds, params = cosim.load_system(sc)
     print(
@@ -285,7 +317,15 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_compare)
 
-    p = sub.add_parser("check", help="validate a scenario and its system against the FMUs, run nothing")
+    p = sub.add_parser("sweep", help="run a parameter sweep or Monte Carlo study on Dask")
+    p.add_argument("sweep", help="sweep TOML file")
+    p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--out", help="output folder; re-running with the same folder resumes")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("check", help="validate a scenario (or sweep) file and its system, run nothing")
     p.add_argument("scenario")
     p.set_defaults(func=_cmd_check)
 

@@ -33,6 +33,27 @@ WK = {
 }
 
 
+#: every metric ``compute`` can return (sweeps may collect any of them)
+NAMES = (
+    "rms_acceleration",
+    "rms_acceleration_after_2s",
+    "wk_rms_acceleration",
+    "wk_rms_acceleration_after_2s",
+    "max_abs_rsd",
+    "max_rtf",
+    "rms_command",
+    "max_abs_command",
+    "rms_applied_voltage",
+    "max_abs_applied_voltage",
+    "settling_time",
+    "ppf_violations",
+    "guard_active",
+    "ppf_violations_sampled",
+    "samples",
+    "duration",
+)
+
+
 def wk_analog() -> tuple[np.ndarray, np.ndarray]:
     """Numerator and denominator (powers of s, highest first) of the W_k weighting."""
     w = {k: 2 * math.pi * v for k, v in WK.items() if k.startswith("f")}

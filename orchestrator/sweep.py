@@ -1,0 +1,476 @@
+"""Parameter sweeps and Monte Carlo over co-simulation runs, on Dask (``dask.distributed``).
+
+A sweep file (TOML) names a base scenario, axes, and the metrics to collect::
+
+    base = "iso8608-b-60kmh.toml"          # relative to this file
+    mode = "grid"                          # "grid", "monte-carlo" or "both" (grid x samples)
+    samples = 20                           # Monte Carlo samples
+    seed = 1                               # seed of the Monte Carlo draws
+    stop_time = 2.0                        # optional: override the base scenario's stop time [s]
+    metrics = ["rms_acceleration", "max_abs_rsd"]
+
+    [[axis]]
+    name = "mass"                          # column in the results
+    parameter = "plant.m_s0"               # component.parameter
+    values = [450.0, 550.0, 650.0]         # or range = {start = 450.0, stop = 650.0, num = 3}
+                                           # or distribution = {kind = "uniform", low = 450.0, high = 650.0}
+                                           #    (kinds: uniform, normal with mean/std, choice with values)
+
+Each case is one co-simulation in a Dask worker *process* (pythonfmu FMUs hold the GIL: threads would not
+run them in parallel). The FMUs travel with the tasks (scattered once, cached on each worker by content
+hash) so a remote cluster needs only pneucosim installed, not the files. A failed case never stops the
+sweep; every finished case is appended to ``cases.jsonl`` at once, so re-running with the same ``--out``
+skips what is done (resume).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from orchestrator.errors import ScenarioError
+
+MODES = ("grid", "monte-carlo", "both")
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
+_TOP = {"base", "mode", "samples", "seed", "stop_time", "metrics", "axis"}
+_AXIS = {"name", "parameter", "values", "range", "distribution"}
+
+
+@dataclass(frozen=True)
+class Axis:
+    name: str
+    component: str
+    parameter: str
+    values: tuple | None = None  #: grid values
+    distribution: dict | None = None  #: Monte Carlo distribution
+
+
+@dataclass(frozen=True)
+class Sweep:
+    path: Path
+    base: Path
+    mode: str
+    samples: int
+    seed: int
+    stop_time: float | None
+    metrics: tuple
+    axes: tuple = field(default_factory=tuple)
+
+    def cases(self) -> list[dict]:
+        """Every case: ``{"case": id, "values": {axis: value}}``; the id hashes the values (stable for resume)."""
+        grid = [a for a in self.axes if a.values is not None]
+        mc = [a for a in self.axes if a.distribution is not None]
+        points = [
+            dict(zip([a.name for a in grid], combo)) for combo in itertools.product(*[a.values for a in grid])
+        ]
+        if self.mode == "grid" or not mc:
+            draws = [{}]
+        else:
+            rng = np.random.Generator(np.random.PCG64(self.seed))
+            draws = []
+            for _ in range(self.samples):
+                d = {}
+                for a in mc:
+                    dist = a.distribution
+                    if dist["kind"] == "uniform":
+                        d[a.name] = float(rng.uniform(dist["low"], dist["high"]))
+                    elif dist["kind"] == "normal":
+                        d[a.name] = float(rng.normal(dist["mean"], dist["std"]))
+                    else:
+                        d[a.name] = dist["values"][int(rng.integers(len(dist["values"])))]
+                draws.append(d)
+        if self.mode == "monte-carlo":
+            points = [{}]
+        cases = []
+        for p in points:
+            for d in draws:
+                values = {**p, **d}
+                key = json.dumps(values, sort_keys=True)
+                cases.append({"case": hashlib.sha256(key.encode()).hexdigest()[:12], "values": values})
+        return cases
+
+
+def load(path) -> Sweep:
+    """Read and validate a sweep file; raise ``ScenarioError`` listing every problem."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ScenarioError(path, [f"cannot read the sweep file: {exc.strerror or exc}"]) from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
+    problems = []
+    for k in data:
+        if k not in _TOP:
+            problems.append(f"{k}: unknown key (allowed: {', '.join(sorted(_TOP))})")
+    base = data.get("base")
+    base_path = path
+    if not isinstance(base, str) or not base:
+        problems.append(f"base = {base!r}: must name the base scenario file (relative to {path.parent})")
+    else:
+        base_path = (path.parent / base).resolve()
+        if not base_path.is_file():
+            problems.append(f"base = {base!r}: no such file {base_path}")
+    mode = data.get("mode", "grid")
+    if not isinstance(mode, str) or mode not in MODES:
+        problems.append(f"mode = {mode!r}: must be one of {', '.join(MODES)}")
+    samples, seed = data.get("samples", 10), data.get("seed", 0)
+    for key, v, lo in (("samples", samples, 1), ("seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            problems.append(f"{key} = {v!r}: must be an integer >= {lo}")
+    stop = data.get("stop_time")
+    if stop is not None and (
+        isinstance(stop, bool) or not isinstance(stop, (int, float)) or not math.isfinite(stop) or stop <= 0
+    ):
+        problems.append(f"stop_time = {stop!r}: must be a finite number > 0 [s]")
+    from orchestrator import metrics as _m
+
+    known = _m.NAMES
+    mets = data.get("metrics", ["rms_acceleration", "max_abs_rsd", "max_rtf", "rms_command"])
+    if not isinstance(mets, list) or not mets or not all(isinstance(m, str) for m in mets):
+        problems.append(f"metrics = {mets!r}: must be a non-empty list of metric names")
+        mets = []
+    for m in mets:
+        if m not in known:
+            problems.append(f"metrics: {m!r} is not a metric (metrics: {', '.join(known)})")
+    axes = []
+    raw = data.get("axis", [])
+    if not isinstance(raw, list) or not raw:
+        problems.append("axis: at least one [[axis]] table is needed")
+        raw = []
+    names = set()
+    for i, a in enumerate(raw):
+        where = f"axis[{i}]"
+        if not isinstance(a, dict):
+            problems.append(f"{where} = {a!r}: must be a table")
+            continue
+        for k in a:
+            if k not in _AXIS:
+                problems.append(f"{where}.{k}: unknown key (allowed: {', '.join(sorted(_AXIS))})")
+        name, param = a.get("name"), a.get("parameter")
+        if not isinstance(name, str) or not name or name in names:
+            problems.append(f"{where}.name = {name!r}: must be a unique non-empty string")
+        else:
+            names.add(name)
+        if not isinstance(param, str) or param.count(".") != 1:
+            problems.append(f'{where}.parameter = {param!r}: must be "component.parameter"')
+            continue
+        comp, par = param.split(".")
+        kinds = [k for k in ("values", "range", "distribution") if k in a]
+        if len(kinds) != 1:
+            problems.append(
+                f"{where}: needs exactly one of values, range, distribution (has {kinds or 'none'})"
+            )
+            continue
+        kind = kinds[0]
+        if kind == "values":
+            v = a["values"]
+            if not isinstance(v, list) or not v or any(isinstance(x, (list, dict)) for x in v):
+                problems.append(f"{where}.values = {v!r}: must be a non-empty list of numbers or strings")
+                continue
+            if any(isinstance(x, float) and not math.isfinite(x) for x in v):
+                problems.append(f"{where}.values = {v!r}: must be finite")
+                continue
+            axes.append(Axis(name, comp, par, values=tuple(v)))
+        elif kind == "range":
+            r = a["range"]
+            ok = (
+                isinstance(r, dict)
+                and set(r) == {"start", "stop", "num"}
+                and all(
+                    isinstance(r[k], (int, float)) and not isinstance(r[k], bool) and math.isfinite(r[k])
+                    for k in r
+                )
+                and isinstance(r["num"], int)
+                and r["num"] >= 1
+            )
+            if not ok:
+                problems.append(
+                    f"{where}.range = {r!r}: must be {{start = number, stop = number, num = integer >= 1}}"
+                )
+                continue
+            axes.append(
+                Axis(
+                    name,
+                    comp,
+                    par,
+                    values=tuple(float(x) for x in np.linspace(r["start"], r["stop"], r["num"])),
+                )
+            )
+        else:
+            d = a["distribution"]
+            dkind = d.get("kind") if isinstance(d, dict) else None
+            if not isinstance(dkind, str) or dkind not in DISTRIBUTIONS:
+                problems.append(
+                    f"{where}.distribution = {d!r}: kind must be one of {', '.join(DISTRIBUTIONS)}"
+                )
+                continue
+            need = DISTRIBUTIONS[dkind]
+            if set(d) != {"kind", *need}:
+                problems.append(f"{where}.distribution: {dkind} takes exactly {', '.join(need)}")
+                continue
+            if dkind == "choice":
+                if not isinstance(d["values"], list) or not d["values"]:
+                    problems.append(
+                        f"{where}.distribution.values = {d['values']!r}: must be a non-empty list"
+                    )
+                    continue
+            elif not all(
+                isinstance(d[k], (int, float)) and not isinstance(d[k], bool) and math.isfinite(d[k])
+                for k in need
+            ):
+                problems.append(f"{where}.distribution: {', '.join(need)} must be finite numbers")
+                continue
+            elif dkind == "uniform" and not d["low"] < d["high"]:
+                problems.append(f"{where}.distribution: low = {d['low']!r} must be < high = {d['high']!r}")
+                continue
+            elif dkind == "normal" and not d["std"] > 0:
+                problems.append(f"{where}.distribution.std = {d['std']!r}: must be > 0")
+                continue
+            axes.append(Axis(name, comp, par, distribution=dict(d)))
+    if mode != "grid" and not any(a.distribution for a in axes) and not problems:
+        problems.append(f"mode = {mode!r}: needs at least one axis with a distribution")
+    if mode == "grid" and any(a.distribution for a in axes):
+        problems.append('mode = \'grid\': an axis has a distribution; use mode = "monte-carlo" or "both"')
+    if problems:
+        raise ScenarioError(path, problems)
+    return Sweep(
+        path,
+        base_path,
+        mode,
+        samples,
+        seed,
+        float(stop) if stop is not None else None,
+        tuple(mets),
+        tuple(axes),
+    )
+
+
+# ---- the payload that travels to the workers --------------------------------------------------------------
+def payload(sweep: Sweep) -> dict:
+    """The base scenario and its system, with the FMU files as bytes, self-contained for any worker."""
+    from orchestrator import cosim, scenario
+
+    base = scenario.load(sweep.base)
+    system, mds, params = cosim.load_system(base)  # builds our FMUs if needed; checks everything once
+    fmus = {c.name: c.source.read_bytes() for c in system.components}
+    return {
+        "scenario_text": sweep.base.read_text(),
+        "scenario_name": base.name,
+        "ssd_text": system.path.read_text(),
+        "fmus": fmus,
+        "sources": {c.name: c.source_text for c in system.components},
+    }
+
+
+def _materialise(p: dict) -> Path:
+    """Write the payload's FMUs and SSD into a per-content cache folder on this machine; the scenario path."""
+    h = hashlib.sha256()
+    for name in sorted(p["fmus"]):
+        h.update(name.encode())
+        h.update(p["fmus"][name])
+    h.update(p["ssd_text"].encode())
+    h.update(p["scenario_text"].encode())
+    folder = Path(tempfile.gettempdir()) / f"pneucosim-sweep-{h.hexdigest()[:16]}"
+    scenario_path = folder / f"{p['scenario_name']}.toml"
+    if not scenario_path.exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        ssd = p["ssd_text"]
+        for name, data in p["fmus"].items():
+            target = folder / f"{name}.fmu"
+            target.write_bytes(data)
+            ssd = ssd.replace(f'source="{p["sources"][name]}"', f'source="{target.name}"')
+        (folder / "system.ssd").write_text(ssd)
+        import re
+
+        text = re.sub(r"(?m)^system\s*=.*$", 'system = "system.ssd"', p["scenario_text"])
+        tmp = folder / f".{os.getpid()}.toml"
+        tmp.write_text(text)
+        tmp.replace(scenario_path)
+    return scenario_path
+
+
+def run_case(p: dict, case: dict, axes: list, metric_names: list, stop_time) -> dict:
+    """One case, anywhere: never raises; the row says ``ok``, ``incomplete`` or ``failed`` and why."""
+    t0 = time.perf_counter()
+    row = {"case": case["case"], **case["values"], "status": "failed", "error": ""}
+    try:
+        from orchestrator import cosim, metrics, scenario
+
+        sc = scenario.load(_materialise(p))
+        params = {k: dict(v) for k, v in sc.parameters.items()}
+        for name, comp, par in axes:
+            params.setdefault(comp, {})[par] = case["values"][name]
+        sc = sc.with_changes(parameters=params, **({"stop_time": stop_time} if stop_time else {}))
+        result = cosim.simulate(sc, build=False)
+        m = metrics.compute(result.signals)
+        for k in metric_names:
+            row[k] = m.get(k)
+        row["status"] = "ok" if result.complete else "incomplete"
+        row["error"] = (result.error or "").splitlines()[0] if result.error else ""
+    except Exception as exc:  # a failed case is data, not a crash of the sweep
+        row["error"] = " ".join(str(exc).split())[:500]
+    row["wall_time"] = time.perf_counter() - t0
+    return row
+
+
+def _axes(sweep: Sweep) -> list:
+    return [(a.name, a.component, a.parameter) for a in sweep.axes]
+
+
+def run_serial(sweep: Sweep, cases=None) -> list[dict]:
+    """The same cases in this process, one after another (the reference for the distributed run)."""
+    p = payload(sweep)
+    return [
+        run_case(p, c, _axes(sweep), list(sweep.metrics), sweep.stop_time) for c in (cases or sweep.cases())
+    ]
+
+
+def run(
+    sweep: Sweep, out_dir: Path, *, workers: int | None = None, scheduler: str | None = None, progress=None
+) -> list[dict]:
+    """Run every case not yet in ``out_dir/cases.jsonl`` on Dask; write the table and plots; return all rows."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    done = read_rows(out_dir)
+    todo = [c for c in sweep.cases() if c["case"] not in done]
+    if todo:
+        p = payload(sweep)
+        cluster = None
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
+            client = Client(cluster)
+        try:
+            remote = client.scatter(p, broadcast=True)
+            futures = [
+                client.submit(
+                    run_case,
+                    remote,
+                    c,
+                    _axes(sweep),
+                    list(sweep.metrics),
+                    sweep.stop_time,
+                    key=f"case-{c['case']}",
+                    pure=False,
+                )
+                for c in todo
+            ]
+            with open(out_dir / "cases.jsonl", "a") as log:
+                for i, fut in enumerate(as_completed(futures), 1):
+                    row = fut.result()
+                    log.write(json.dumps(row) + "\n")
+                    log.flush()
+                    done[row["case"]] = row
+                    if progress:
+                        progress(i, len(todo))
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    rows = [done[c["case"]] for c in sweep.cases() if c["case"] in done]
+    write_table(sweep, rows, out_dir)
+    return rows
+
+
+def read_rows(out_dir: Path) -> dict:
+    rows = {}
+    path = Path(out_dir) / "cases.jsonl"
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+                rows[row["case"]] = row
+            except (ValueError, KeyError):
+                continue  # a line cut short by an interruption: that case runs again
+    return rows
+
+
+def write_table(sweep: Sweep, rows: list[dict], out_dir: Path) -> list[Path]:
+    """``sweep.csv`` (and ``sweep.parquet`` if pyarrow is installed) and the summary plots."""
+    import csv
+
+    cols = ["case"] + [a.name for a in sweep.axes] + list(sweep.metrics) + ["status", "error", "wall_time"]
+    files = [out_dir / "sweep.csv"]
+    with open(files[0], "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow(
+                [
+                    repr(r.get(c)) if isinstance(r.get(c), float) else ("" if r.get(c) is None else r.get(c))
+                    for c in cols
+                ]
+            )
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        pq.write_table(pa.table({c: [r.get(c) for r in rows] for c in cols}), out_dir / "sweep.parquet")
+        files.append(out_dir / "sweep.parquet")
+    except ImportError:
+        pass
+    files += plots(sweep, rows, out_dir)
+    return files
+
+
+def plots(sweep: Sweep, rows: list[dict], out_dir: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    files = []
+    for m in sweep.metrics:
+        fig, axs = plt.subplots(1, len(sweep.axes), figsize=(4 * len(sweep.axes), 3.2), squeeze=False)
+        for ax, a in zip(axs[0], sweep.axes):
+            xs = [r[a.name] for r in ok if r.get(m) is not None]
+            ys = [r[m] for r in ok if r.get(m) is not None]
+            if xs and all(isinstance(x, (int, float)) for x in xs):
+                ax.plot(xs, ys, "o", ms=4)
+            elif xs:
+                labels = sorted({str(x) for x in xs})
+                ax.plot([labels.index(str(x)) for x in xs], ys, "o", ms=4)
+                ax.set_xticks(range(len(labels)), labels)
+            ax.set_xlabel(f"{a.name} ({a.component}.{a.parameter})")
+            ax.set_ylabel(m)
+            ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        path = out_dir / f"{m}_vs_axes.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        files.append(path)
+        if sweep.mode != "grid":
+            fig, ax = plt.subplots(figsize=(5, 3.2))
+            ax.hist([r[m] for r in ok if r.get(m) is not None], bins=20)
+            ax.set_xlabel(m)
+            ax.set_ylabel("cases")
+            fig.tight_layout()
+            path = out_dir / f"{m}_distribution.png"
+            fig.savefig(path, dpi=100)
+            plt.close(fig)
+            files.append(path)
+    return files
