@@ -7,6 +7,7 @@ Exit status: 0 success, 1 the simulation failed (results so far are written and 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -178,6 +179,18 @@ def _cmd_regress(args) -> int:
     result = regress.regress(sc, steps, progress=progress)
     files = regress.write(result, out)
     print(regress.table(result))
+    if args.methods:
+        import json
+
+        comparison = regress.methods(sc, steps)
+        (out / "methods.json").write_text(json.dumps(comparison, indent=2) + "\n")
+        with open(out / "regress.md", "a") as f:
+            f.write(
+                "\n## Coupling methods: error vs wall time\n\n" + regress.methods_table(comparison) + "\n"
+            )
+        print()
+        print(regress.methods_table(comparison))
+        files.append(out / "methods.json")
     print("wrote " + ", ".join(str(f) for f in files))
     thresholds = {**sc.thresholds, **_parse_thresholds(args.threshold)}
     bad = regress.violations(result, thresholds)
@@ -302,6 +315,11 @@ def make_parser() -> argparse.ArgumentParser:
         metavar="VAR=MAX",
         help="fail (exit 1) if the max error of VAR at the smallest step exceeds MAX; repeatable",
     )
+    p.add_argument(
+        "--methods",
+        action="store_true",
+        help="also compare fixed-step ZOH, fixed-step linear extrapolation and the adaptive step",
+    )
     p.add_argument("--out", help="output folder")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_regress)
@@ -352,5 +370,21 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERRUPTED
 
 
+def entry() -> None:
+    """Console-script entry: run, then leave without running library destructors if FMUs were loaded.
+
+    A pythonfmu binary's static destructors can abort the interpreter's shutdown ("free(): corrupted unsorted
+    chunks") once numpy was imported inside it; the work is done and written by then, so the process ends
+    with ``os._exit`` and the command's own exit status.
+    """
+    code = main()
+    fmi = sys.modules.get("orchestrator.fmi")
+    if fmi is not None and fmi._next_env:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -147,6 +147,16 @@ def load_system(scenario: Scenario, *, build: bool = True):
         coerced, found = models.coerce(model, values, f"parameters.{c.name}")
         problems += found
         params[c.name] = coerced
+    for comp in scenario.rates:
+        if comp not in names:
+            problems.append(f"master.rates.{comp}: no component {comp!r} (components: {', '.join(names)})")
+    driven = {(k.dst, k.dst_var) for k in system.connections}
+    for var in scenario.extrapolate:
+        if tuple(var.split(".", 1)) not in driven:
+            problems.append(
+                f"master.extrapolate.{var}: not a connected input (inputs: "
+                f"{', '.join(sorted(f'{a}.{b}' for a, b in driven))})"
+            )
     for var in scenario.record:
         comp, name = var.split(".", 1)
         if comp not in mds:
@@ -232,7 +242,13 @@ def _digest(path: Path) -> str:
 
 
 def simulate(
-    scenario: Scenario, *, out_dir: Path | None = None, stop=None, progress=None, build: bool = True
+    scenario: Scenario,
+    *,
+    out_dir: Path | None = None,
+    stop=None,
+    progress=None,
+    build: bool = True,
+    hook=None,
 ) -> RunResult:
     """Co-simulate ``scenario``; write ``results.csv`` and ``metadata.json`` into ``out_dir`` if given.
 
@@ -262,6 +278,8 @@ def simulate(
         },
         "master": {
             "algorithm": scenario.algorithm,
+            "extrapolation": scenario.extrapolation,
+            "rates": scenario.rates,
             "step": scenario.step,
             "start_time": scenario.start_time,
             "stop_time": scenario.stop_time,
@@ -276,14 +294,38 @@ def simulate(
     recorder = None
     complete, error, steps_done = False, None, 0
     try:
-        algorithm = ALGORITHMS[scenario.algorithm](cosim.io, scenario.start_time, scenario.step)
+        from orchestrator.master import EXTRAPOLATION
+
+        for io in cosim.io:
+            io.rate = scenario.rates.get(io.name, 1)
+            io.set_extrapolation(
+                [
+                    EXTRAPOLATION[scenario.extrapolate.get(f"{io.name}.{v}", scenario.extrapolation)]
+                    for v in io.inputs
+                ]
+            )
+        if scenario.algorithm == "adaptive":
+            from orchestrator.adaptive import AdaptiveJacobi
+
+            algorithm = AdaptiveJacobi(
+                cosim.io, scenario.start_time, scenario.stop_time, scenario.adaptive, h0=scenario.step
+            )
+            every, n_rows = (
+                1,
+                round((scenario.stop_time - scenario.start_time) / scenario.output_interval) + 1,
+            )
+        else:
+            algorithm = ALGORITHMS[scenario.algorithm](cosim.io, scenario.start_time, scenario.step)
+            n_rows = n_steps // every + 1
         recorder = Recorder(
             out_dir / "results.csv" if out_dir else None,
             list(scenario.record),
             [cosim.slots[tuple(v.split(".", 1))] for v in scenario.record],
             every,
-            n_steps // every + 1,
+            n_rows,
         )
+        if hook is not None:  # tests and instrumentation: see or adjust the algorithm before it runs
+            hook(algorithm)
         cosim.initialize(algorithm)
         if scenario.step_timeout > 0:
             import threading
@@ -296,11 +338,25 @@ def simulate(
                     "master.step_timeout is not enforced off the main thread (no SIGALRM there)"
                 ]
         t_loop = time.perf_counter()
-        steps_done = stepping_loop(
-            algorithm, n_steps, [recorder], stop=stop, progress=progress, names=cosim.names
-        )
+        if scenario.algorithm == "adaptive":
+            algorithm.run(
+                scenario.output_interval, [recorder], stop=stop, progress=progress, names=cosim.names
+            )
+            meta["adaptive"] = algorithm.summary()
+            complete = recorder.rows == n_rows
+            steps_done = (
+                n_steps if complete else round((recorder.rows - 1) * scenario.output_interval / scenario.step)
+            )
+            if out_dir is not None:
+                with open(out_dir / "steps.csv", "w") as f:
+                    f.write('"time","step","error_estimate","accepted"\n')
+                    f.writelines(f"{t!r},{h!r},{e!r},{int(ok)}\n" for t, h, e, ok, _ in algorithm.steps)
+        else:
+            steps_done = stepping_loop(
+                algorithm, n_steps, [recorder], stop=stop, progress=progress, names=cosim.names
+            )
+            complete = steps_done == n_steps
         meta["loop_wall_time"] = time.perf_counter() - t_loop
-        complete = steps_done == n_steps
         if not complete:
             error = f"interrupted at t = {scenario.start_time + steps_done * scenario.step:.9g} s"
     except CosimError as exc:

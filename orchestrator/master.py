@@ -21,6 +21,18 @@ import numpy as np
 
 from orchestrator.errors import CosimError
 
+#: extrapolation name -> polynomial order through the last 1, 2 or 3 communication points
+EXTRAPOLATION = {"zoh": 0, "linear": 1, "quadratic": 2}
+
+
+def lagrange(order: int, s: float) -> tuple[float, float, float]:
+    """Weights of ``(y_n, y_{n-1}, y_{n-2})`` for the polynomial of ``order`` through them, at ``t_n + s*h``."""
+    if order == 0:
+        return 1.0, 0.0, 0.0
+    if order == 1:
+        return 1.0 + s, -s, 0.0
+    return (s + 1.0) * (s + 2.0) / 2.0, -s * (s + 2.0), s * (s + 1.0) / 2.0
+
 
 class SlaveIO:
     """One slave's place in the master: its input gather indices and output slice of ``Y``."""
@@ -34,6 +46,8 @@ class SlaveIO:
         self.out_vr, self.n_out, _, _ = slave.buffers(self.outputs)
         self.offset = offset
         self.rate = 1  #: the slave steps every ``rate`` base steps (multi-rate)
+        self.orders = np.zeros(len(self.inputs), dtype=int)  #: extrapolation order per input
+        self._weights = None
 
     def bind(self, Y: np.ndarray):
         import ctypes
@@ -42,11 +56,38 @@ class SlaveIO:
         self.y = Y[self.offset : self.offset + self.n_out]
         self.y_ptr = self.y.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
-    def push_inputs(self):
-        """Gather inputs from ``Y`` and set them on the FMU."""
-        if self.n_in:
+    def set_extrapolation(self, orders):
+        """Per-input polynomial order (0 = zero-order hold). Inputs are set to the polynomial's value at the
+        middle of the slave's step (the best constant over the step) and, before outputs are read, at its
+        end, so that direct-feedthrough outputs belong to the step's end time."""
+        self.orders = np.asarray(orders, dtype=int)
+        self._weights = None
+        if self.orders.any():
+            self._weights = {}
+            for avail in (0, 1, 2):
+                eff = np.minimum(self.orders, avail)
+                for where, s in (("mid", 0.5 * self.rate), ("end", 1.0)):
+                    w = np.array([lagrange(int(o), s) for o in eff]).T
+                    self._weights[(avail, where)] = (w[0].copy(), w[1].copy(), w[2].copy())
+
+    @property
+    def extrapolates(self) -> bool:
+        return self._weights is not None
+
+    def push_inputs(self, history=None, where: str = "mid"):
+        """Set the inputs from ``Y`` (zero-order hold), or extrapolated from ``history = (H1, H2, avail)``."""
+        if not self.n_in:
+            return
+        if history is None or self._weights is None:
             np.take(self.Y, self.src, out=self.u)
-            self.slave.set_real(self.in_vr, self.n_in, self.u, self.u_ptr)
+        else:
+            H1, H2, avail = history
+            w0, w1, w2 = self._weights[(avail, where)]
+            src = self.src
+            np.multiply(w0, self.Y[src], out=self.u)
+            self.u += w1 * H1[src]
+            self.u += w2 * H2[src]
+        self.slave.set_real(self.in_vr, self.n_in, self.u, self.u_ptr)
 
     def pull_outputs(self):
         """Read the FMU's outputs into its slice of ``Y``."""
@@ -54,7 +95,7 @@ class SlaveIO:
 
 
 class Algorithm:
-    """Fixed communication step ``h`` from ``t0``; subclasses implement ``_step_impl``."""
+    """Fixed base communication step ``h`` from ``t0``; subclasses implement ``_step_impl``."""
 
     name = "abstract"
 
@@ -64,6 +105,7 @@ class Algorithm:
         # time is an integer count of nanoseconds, as in libcosim (and the FMI 3 convention), so that
         # t_n = (t0_ns + n*h_ns)/1e9 is the same double in every tool that counts time this way
         self.t0_ns, self.h_ns = round(t0 * 1e9), round(h * 1e9)
+        self.history = None  #: (H1, H2, available points) when some input extrapolates
 
     def time(self, n: int) -> float:
         """``t_n`` [s] from the integer step count."""
@@ -80,32 +122,60 @@ class Algorithm:
         if settle:
             for s in self.slaves:
                 s.push_inputs()
+        if any(s.extrapolates for s in self.slaves):
+            Y = self.slaves[0].Y
+            self.history = [Y.copy(), Y.copy(), 0]
 
     def step(self, n: int):
-        """Advance every slave from ``t_n`` to ``t_{n+1}``."""
+        """Advance the slaves due at ``n`` from ``t_n``; every slave's step ends on a base time point."""
         t = self.time(n)
         # the step as the difference of the two time points, so that the FMU's t + h lands exactly on
         # t_{n+1} (libcosim passes the same)
-        self._step_impl(t, self.time(n + 1) - t)
+        self._step_impl(n, t, self.time(n + 1) - t)
 
-    def _step_impl(self, t: float, h: float):
+    def _step_impl(self, n: int, t: float, h: float):
         raise NotImplementedError
 
 
 class Jacobi(Algorithm):
-    """Every slave steps with the inputs it was given at ``t_n`` (zero-order hold); then all outputs are read
-    and every input is set from them for the next step."""
+    """Every slave steps with the inputs it was given at ``t_n``; then all outputs are read and every input is
+    set from them for the next step.
+
+    Multi-rate: a slave of ``rate`` m steps from ``t_n`` to ``t_{n+m}`` when ``n % m == 0`` and exchanges only
+    at its own communication points (its inputs held over its step, its outputs visible from ``t_{n+m}``).
+    With every rate 1 this is the single-rate algorithm, operation for operation.
+    """
 
     name = "jacobi"
 
-    def _step_impl(self, t, h):
+    def _step_impl(self, n, t, h):
         slaves = self.slaves
         for s in slaves:
-            s.slave.do_step(t, h)
+            if n % s.rate == 0:
+                s.slave.do_step(t, h if s.rate == 1 else self.time(n + s.rate) - t)
+        hist = self.history
+        if hist is None:
+            for s in slaves:
+                if (n + 1) % s.rate == 0:
+                    s.pull_outputs()
+            for s in slaves:
+                if (n + 1) % s.rate == 0:
+                    s.push_inputs()
+            return
+        Y = slaves[0].Y
+        for s in slaves:  # feedthrough outputs belong to the step's end: inputs extrapolated to t_{n+1}
+            if (n + 1) % s.rate == 0 and s.extrapolates:
+                s.push_inputs(hist, "end")
+        H1, H2, avail = hist
+        np.copyto(H2, H1)
+        np.copyto(H1, Y)
+        hist[2] = min(avail + 1, 2)
         for s in slaves:
-            s.pull_outputs()
+            if (n + 1) % s.rate == 0:
+                s.pull_outputs()
         for s in slaves:
-            s.push_inputs()
+            if (n + 1) % s.rate == 0:
+                s.push_inputs(hist, "mid")
 
 
 class GaussSeidel(Algorithm):
@@ -113,7 +183,7 @@ class GaussSeidel(Algorithm):
 
     name = "gauss-seidel"
 
-    def _step_impl(self, t, h):
+    def _step_impl(self, n, t, h):
         for s in self.slaves:
             s.push_inputs()
             s.slave.do_step(t, h)

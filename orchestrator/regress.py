@@ -129,3 +129,74 @@ def write(result: dict, out_dir: Path) -> list[Path]:
         f"# {result['scenario']}: regression\n\n{table(result)}\n\n![error vs step](regress.png)\n"
     )
     return [out_dir / "regress.json", out_dir / "regress.md", plot(result, out_dir / "regress.png")]
+
+
+#: tolerances of the adaptive step in the methods comparison
+ADAPTIVE_RTOLS = (1.0, 1e-1, 1e-2)
+
+
+def methods(scenario: Scenario, steps, *, variable: str = "plant.z_s", tolerances=None) -> dict:
+    """Error vs wall time of fixed-step ZOH, fixed-step linear extrapolation and the adaptive step (Jacobi),
+    against one reference, on the grid of the largest step."""
+    tolerances = tolerances or reference.Tolerances()
+    steps = sorted(steps, reverse=True)
+    grid = steps[0]
+    base = scenario.with_changes(output_interval=grid, record=(variable,), algorithm="jacobi")
+    ref = reference.simulate(base.with_changes(step=grid), tolerances=tolerances).signals[variable]
+    rows = []
+
+    def measure(label, setting, sc):
+        t0 = time.perf_counter()
+        run = cosim.simulate(sc)
+        wall = time.perf_counter() - t0
+        n = min(len(ref), len(run.signals[variable]))
+        e = run.signals[variable][:n] - ref[:n]
+        row = {
+            "method": label,
+            "setting": setting,
+            "max_error": float(np.max(np.abs(e))),
+            "rms_error": float(np.sqrt(np.mean(e * e))),
+            "wall_time": wall,
+            "complete": run.complete,
+        }
+        if "adaptive" in run.metadata:
+            row.update({k: run.metadata["adaptive"][k] for k in ("accepted", "rejected")})
+        else:
+            row["accepted"], row["rejected"] = sc.n_steps, 0
+        rows.append(row)
+
+    for ext in ("zoh", "linear"):
+        for h in steps:
+            measure(f"fixed {ext}", f"h = {h:g} s", base.with_changes(step=h, extrapolation=ext))
+    for rtol in ADAPTIVE_RTOLS:
+        ad = {
+            **base.adaptive,
+            "rtol": rtol,
+            "atol": rtol * 1e-3,
+            "h_max": grid,
+            "h_min": min(1e-5, steps[-1]),
+        }
+        measure(
+            "adaptive linear",
+            f"rtol = {rtol:g}",
+            base.with_changes(algorithm="adaptive", extrapolation="linear", step=steps[-1], adaptive=ad),
+        )
+    return {
+        "scenario": scenario.name,
+        "variable": variable,
+        "horizon": [scenario.start_time, scenario.stop_time],
+        "rows": rows,
+    }
+
+
+def methods_table(result: dict) -> str:
+    lines = [
+        f"| method | setting | max error of {result['variable']} | rms error | steps (rejected) | wall [s] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"| {r['method']} | {r['setting']} | {r['max_error']:.3g} | {r['rms_error']:.3g} | "
+            f"{r['accepted']} ({r['rejected']}) | {r['wall_time']:.2f} |"
+        )
+    return "\n".join(lines)

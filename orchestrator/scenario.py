@@ -28,7 +28,9 @@ except ModuleNotFoundError:  # Python 3.10
 
 from orchestrator.errors import ScenarioError
 
-ALGORITHMS = ("jacobi", "gauss-seidel")
+ALGORITHMS = ("jacobi", "gauss-seidel", "adaptive")
+EXTRAPOLATIONS = ("zoh", "linear", "quadratic")
+ADAPTIVE_KEYS = {"rtol": 1e-3, "atol": 1e-6, "h_min": 1e-5, "h_max": 4e-3, "safety": 0.9}
 INITIAL_EXCHANGE = ("iterate", "single-pass")
 DEFAULT_RECORD = (
     "road.z_r",
@@ -74,6 +76,12 @@ class Scenario:
     step: float = 1e-3
     algorithm: str = "jacobi"
     initial_exchange: str = "iterate"  #: "iterate" until feedthrough settles, or one "single-pass"
+    extrapolation: str = "zoh"  #: inputs from the last 1, 2 or 3 communication points: zoh, linear, quadratic
+    extrapolate: dict = field(
+        default_factory=dict
+    )  #: "component.input" -> extrapolation, overriding the global
+    rates: dict = field(default_factory=dict)  #: component -> steps every ``rate`` base steps (multi-rate)
+    adaptive: dict = field(default_factory=lambda: dict(ADAPTIVE_KEYS))  #: error control of "adaptive"
     step_timeout: float = 0.0
     output_interval: float = 1e-3
     record: tuple = DEFAULT_RECORD
@@ -95,7 +103,16 @@ class Scenario:
 _KEYS = {
     "": {"name", "description", "system", "experiment", "master", "output", "parameters", "regress"},
     "experiment": {"start_time", "stop_time"},
-    "master": {"algorithm", "step", "step_timeout", "initial_exchange"},
+    "master": {
+        "algorithm",
+        "step",
+        "step_timeout",
+        "initial_exchange",
+        "extrapolation",
+        "extrapolate",
+        "rates",
+        "adaptive",
+    },
     "output": {"interval", "variables"},
     "regress": {"steps", "horizon", "thresholds"},
 }
@@ -222,6 +239,66 @@ def from_dict(data: dict, path: Path) -> Scenario:
             problems.append(f"master.initial_exchange = {v!r}: must be one of {', '.join(INITIAL_EXCHANGE)}")
         else:
             kw["initial_exchange"] = v
+    if "extrapolation" in master:
+        v = master["extrapolation"]
+        if v not in EXTRAPOLATIONS:
+            problems.append(f"master.extrapolation = {v!r}: must be one of {', '.join(EXTRAPOLATIONS)}")
+        else:
+            kw["extrapolation"] = v
+    ext = master.get("extrapolate", {})
+    if not isinstance(ext, dict):
+        problems.append(f'master.extrapolate = {ext!r}: must be a table of "component.input" = extrapolation')
+    else:
+        for k, v in ext.items():
+            if k.count(".") != 1 or not isinstance(v, str) or v not in EXTRAPOLATIONS:
+                problems.append(
+                    f'master.extrapolate.{k} = {v!r}: key "component.input", value one of '
+                    f"{', '.join(EXTRAPOLATIONS)}"
+                )
+        kw["extrapolate"] = dict(ext)
+    rates = master.get("rates", {})
+    if not isinstance(rates, dict):
+        problems.append(
+            f"master.rates = {rates!r}: must be a table of component = integer multiple of master.step"
+        )
+    else:
+        for k, v in rates.items():
+            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 10**6:
+                problems.append(f"master.rates.{k} = {v!r}: must be an integer >= 1 (steps of master.step)")
+            elif (round((stop - start) / step) % v) != 0:
+                problems.append(
+                    f"master.rates.{k} = {v!r}: must divide the number of steps "
+                    f"{round((stop - start) / step)}"
+                )
+        kw["rates"] = dict(rates)
+    ad = master.get("adaptive", {})
+    if not isinstance(ad, dict):
+        problems.append(f"master.adaptive = {ad!r}: must be a table ({', '.join(ADAPTIVE_KEYS)})")
+    else:
+        merged = dict(ADAPTIVE_KEYS)
+        for k, v in ad.items():
+            if k not in ADAPTIVE_KEYS:
+                problems.append(f"master.adaptive.{k}: unknown key (allowed: {', '.join(ADAPTIVE_KEYS)})")
+            else:
+                val = _number(problems, f"master.adaptive.{k}", v, positive=True)
+                if val is not None:
+                    merged[k] = val
+        if merged["h_min"] > merged["h_max"]:
+            problems.append(
+                f"master.adaptive.h_min = {merged['h_min']!r}: must not exceed h_max = {merged['h_max']!r}"
+            )
+        if not merged["safety"] < 1.0:
+            problems.append(f"master.adaptive.safety = {merged['safety']!r}: must be < 1")
+        kw["adaptive"] = merged
+    alg = kw.get("algorithm", "jacobi")
+    if alg == "gauss-seidel" and (
+        kw.get("rates") or kw.get("extrapolation", "zoh") != "zoh" or kw.get("extrapolate")
+    ):
+        problems.append(
+            'master.algorithm = \'gauss-seidel\': multi-rate and extrapolation need "jacobi" or "adaptive"'
+        )
+    if alg == "adaptive" and kw.get("rates"):
+        problems.append("master.algorithm = 'adaptive': multi-rate is not combined with the adaptive step")
     if "variables" in out:
         variables = out["variables"]
         if (

@@ -25,3 +25,22 @@ def no_fmu_instance_left_behind():
     for s in list(FmuSlave.live):
         s.close()
     assert not leaked, f"FMU instances left behind: {leaked}"
+
+
+_status = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _status["code"] = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """Leave without running the pythonfmu binaries' static destructors, which can abort the interpreter's
+    shutdown after numpy was imported inside an FMU (see orchestrator.cli.entry); pytest's report is out."""
+    import os
+    import sys
+
+    if "code" in _status and sys.modules.get("orchestrator.fmi") is not None:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_status["code"])

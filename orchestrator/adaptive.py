@@ -1,0 +1,172 @@
+"""An error-controlled macro step with rollback, for FMI 2.0 slaves that can save and restore their state.
+
+Each attempt from ``t_n`` with step ``h``: save every FMU's state (``fmi2GetFMUstate``), set the inputs to
+their polynomial extrapolation at the middle of the step, step all slaves (Jacobi), set the inputs at the
+step's end, read the outputs, and compare them with their extrapolation from the previous points. The
+difference, scaled by ``atol + rtol*|y|``, estimates the local coupling error (its max over every connected
+signal). At most 1 the step is accepted; above, every FMU is restored (``fmi2SetFMUstate``) and the step
+retried smaller. The next step comes from a PI controller (Gustafsson) on the estimate of order
+``p = extrapolation order + 1``, between ``h_min`` and ``h_max``, and never steps over an output point.
+Time is counted in integer nanoseconds, each step a whole number of them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from orchestrator.errors import CosimError
+
+
+def _weights(order: int, nodes: tuple[float, float, float], s: float) -> tuple[float, float, float]:
+    """Lagrange weights at ``s`` for the first ``order + 1`` of ``nodes`` (time offsets of y_n, y_{n-1}, y_{n-2})."""
+    used = nodes[: order + 1]
+    w = []
+    for i, xi in enumerate(used):
+        v = 1.0
+        for j, xj in enumerate(used):
+            if j != i:
+                v *= (s - xj) / (xi - xj)
+        w.append(v)
+    return tuple(w + [0.0] * (3 - len(w)))
+
+
+class AdaptiveJacobi:
+    """Variable-step Jacobi with extrapolated inputs, local error estimate, rollback and PI step control."""
+
+    name = "adaptive"
+
+    def __init__(self, slaves, t0: float, stop: float, options: dict, *, h0: float):
+        self.slaves = slaves
+        self.t0_ns, self.stop_ns = round(t0 * 1e9), round(stop * 1e9)
+        self.opts = options
+        self.h_min_ns = max(1, round(options["h_min"] * 1e9))
+        self.h_max_ns = max(self.h_min_ns, round(options["h_max"] * 1e9))
+        self.h_ns = min(self.h_max_ns, max(self.h_min_ns, round(h0 * 1e9)))
+        self.order = max(int(s.orders.max()) if len(s.orders) else 0 for s in slaves)
+        self.p = self.order + 1
+        self.steps: list[tuple] = []  #: (t [s], h [s], error estimate, accepted, h [ns])
+        self.Y = slaves[0].Y
+        # the signals whose coupling error is estimated: every output that feeds an input
+        self.watch = np.unique(
+            np.concatenate([s.src for s in slaves if len(s.src)] or [np.zeros(0, np.intp)])
+        )
+        self.reject_hook = None  #: tests: callable(step number, error) -> True to force a rejection
+        self.schedule = None  #: tests: an exact list of step sizes [ns] to take, all accepted
+
+    def initial_exchange(self, sweeps=None, *, settle=True):
+        for _ in range(sweeps or len(self.slaves)):
+            for s in self.slaves:
+                s.push_inputs()
+                s.pull_outputs()
+        if settle:
+            for s in self.slaves:
+                s.push_inputs()
+
+    def _push(self, H1, H2, nodes, avail, s: float):
+        for io in self.slaves:
+            if not io.n_in:
+                continue
+            eff = np.minimum(io.orders, avail)
+            W = np.array([_weights(min(o, avail), nodes, s) for o in range(3)])[eff]
+            src = io.src
+            np.multiply(W[:, 0], self.Y[src], out=io.u)
+            io.u += W[:, 1] * H1[src]
+            io.u += W[:, 2] * H2[src]
+            io.slave.set_real(io.in_vr, io.n_in, io.u, io.u_ptr)
+
+    def run(self, interval: float, observers, *, stop=None, progress=None, names=None) -> int:
+        """Step to the stop time, observing at every output point; return the number of accepted steps."""
+        Y, opts = self.Y, self.opts
+        H1, H2 = Y.copy(), Y.copy()
+        t_hist = [self.t0_ns, self.t0_ns, self.t0_ns]
+        avail = 0
+        out_ns = max(1, round(interval * 1e9))
+        next_out = self.t0_ns + out_ns
+        t_ns = self.t0_ns
+        k_obs = 0
+        for obs in observers:
+            obs.observe(0, t_ns / 1e9, Y)
+        accepted, err_prev, attempt = 0, 1.0, 0
+        total = self.stop_ns - self.t0_ns
+        reported = 0
+        while t_ns < self.stop_ns:
+            if stop is not None and stop():
+                return accepted
+            if self.schedule is not None:
+                h_ns = self.schedule[accepted]
+            else:
+                # land on the next output point without a sliver of a step before it
+                left = min(next_out, self.stop_ns) - t_ns
+                h_ns = min(self.h_ns, left)
+                if 0 < left - h_ns < h_ns // 2:  # never more than the controller asked for
+                    h_ns = (left + 1) // 2
+            t, h = t_ns / 1e9, (t_ns + h_ns) / 1e9 - t_ns / 1e9
+            nodes = (0.0, (t_hist[1] - t_ns) / 1e9, (t_hist[2] - t_ns) / 1e9)
+            states = [io.slave.get_state() for io in self.slaves]
+            Y_n = Y.copy()
+            self._push(H1, H2, nodes, avail, 0.5 * h)
+            for io in self.slaves:
+                io.slave.do_step(t, h)
+            # predicted end values of every signal, and the inputs set to them before outputs are read
+            W = np.array([_weights(min(self.order, avail), nodes, h)]).ravel()
+            predicted = W[0] * Y_n + W[1] * H1 + W[2] * H2
+            if self.order:
+                self._push(H1, H2, nodes, avail, h)
+            for io in self.slaves:
+                io.pull_outputs()
+            if names is not None and not np.isfinite(Y).all():
+                i = int(np.nonzero(~np.isfinite(Y))[0][0])
+                raise CosimError(names[i][0], "fmi2GetReal", t + h, f"non-finite output {names[i][1]}")
+            w = self.watch
+            scale = opts["atol"] + opts["rtol"] * np.maximum(np.abs(Y[w]), np.abs(Y_n[w]))
+            err = float(np.max(np.abs(Y[w] - predicted[w]) / scale)) if len(w) else 0.0
+            forced = self.reject_hook is not None and self.reject_hook(attempt, err)
+            attempt += 1
+            ok = self.schedule is not None or (not forced and (err <= 1.0 or h_ns <= self.h_min_ns))
+            self.steps.append((t, h, err, ok, h_ns))
+            if not ok:
+                for io, st in zip(self.slaves, states):
+                    io.slave.set_state(st)
+                np.copyto(Y, Y_n)  # the restored states carry their inputs; the next attempt sets new ones
+                fac = 0.5 if forced else max(0.2, opts["safety"] * err ** (-1.0 / self.p))
+                self.h_ns = max(self.h_min_ns, int(h_ns * min(fac, 0.9)))
+                for st, io in zip(states, self.slaves):
+                    io.slave.free_state(st)
+                continue
+            for st, io in zip(states, self.slaves):
+                io.slave.free_state(st)
+            accepted += 1
+            np.copyto(H2, H1)
+            np.copyto(H1, Y_n)
+            t_hist = [t_ns + h_ns, t_hist[0], t_hist[1]]
+            avail = min(avail + 1, 2)
+            t_ns += h_ns
+            if err > 0:
+                fac = opts["safety"] * err ** (-0.7 / self.p) * err_prev ** (0.4 / self.p)
+            else:
+                fac = 2.0
+            err_prev = max(err, 1e-10)
+            self.h_ns = min(self.h_max_ns, max(self.h_min_ns, int(h_ns * min(2.0, max(0.2, fac)))))
+            if t_ns == next_out or t_ns == self.stop_ns:
+                k_obs += 1
+                for obs in observers:
+                    obs.observe(k_obs, t_ns / 1e9, Y)
+                next_out += out_ns
+            if progress is not None and (t_ns - self.t0_ns) * 100 // total > reported:
+                reported = (t_ns - self.t0_ns) * 100 // total
+                progress(t_ns - self.t0_ns, total)
+        return accepted
+
+    def accepted_ns(self) -> list[int]:
+        """The accepted step sizes [ns], in order (a ``schedule`` that replays this run)."""
+        return [h_ns for *_, ok, h_ns in self.steps if ok]
+
+    def summary(self) -> dict:
+        acc = [h for _, h, _, ok, _ in self.steps if ok]
+        return {
+            "accepted": len(acc),
+            "rejected": sum(1 for _, _, _, ok, _ in self.steps if not ok),
+            "h_min": min(acc) if acc else None,
+            "h_median": float(np.median(acc)) if acc else None,
+            "h_max": max(acc) if acc else None,
+        }

@@ -1,0 +1,127 @@
+"""Multi-rate stepping, master-side input extrapolation and the adaptive step with rollback, on the real FMUs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator import cosim, reference, scenario
+from orchestrator.cli import main
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parent.parent
+REC = ("plant.z_s", "plant.P", "controller.u", "valve.mdot")
+
+
+def _load(name, **changes):
+    return scenario.load(ROOT / "scenarios" / f"{name}.toml").with_changes(**changes)
+
+
+def test_multirate_with_all_rates_equal_is_single_rate_bit_for_bit():
+    sc = _load("paper-sine", stop_time=0.5, record=REC)
+    single = cosim.simulate(sc).signals
+    rates = cosim.simulate(
+        sc.with_changes(rates={"road": 1, "plant": 1, "controller": 1, "valve": 1})
+    ).signals
+    for name in REC:
+        np.testing.assert_array_equal(rates[name], single[name], err_msg=name)
+
+
+def test_multirate_plant_at_half_the_controller_step():
+    sc = _load("paper-sine-backstepping", stop_time=0.5, step=5e-4, output_interval=5e-4, record=REC)
+    multi = cosim.simulate(sc.with_changes(rates={"road": 2, "controller": 2, "valve": 2}))
+    assert multi.complete
+    u = multi.signals["controller.u"]
+    # the 1 ms controller's output changes at t = 0, 1, 2 ms ... and is held over the plant's two 0.5 ms steps
+    assert np.all(u[0:-1:2] == u[1::2]) and np.any(u[1:-1:2] != u[2::2])
+    z = multi.signals["plant.z_s"]
+    assert np.all(z[1::2] != z[2::2])  # the plant moves every 0.5 ms
+    fast = cosim.simulate(sc).signals["plant.z_s"]
+    slow = cosim.simulate(sc.with_changes(step=1e-3, output_interval=1e-3)).signals["plant.z_s"]
+    # between the all-0.5 ms and the all-1 ms runs
+    assert np.max(np.abs(z[::2] - fast[::2])) < np.max(np.abs(slow - fast[::2]))
+
+
+@pytest.mark.parametrize("variant", ["passive", "backstepping"])
+def test_linear_extrapolation_raises_the_order_from_one_to_two(variant):
+    sc = _load(f"paper-sine-{variant}", stop_time=2.0, output_interval=4e-3, record=("plant.z_s",))
+    ref = reference.simulate(sc.with_changes(step=4e-3)).signals["plant.z_s"]
+    steps = (2e-3, 1e-3, 5e-4)
+    for ext, lo, hi in (("zoh", 0.8, 1.3), ("linear", 1.8, 2.3)):
+        errs = [
+            np.max(
+                np.abs(cosim.simulate(sc.with_changes(step=h, extrapolation=ext)).signals["plant.z_s"] - ref)
+            )
+            for h in steps
+        ]
+        orders = [np.log(a / b) / np.log(2) for a, b in zip(errs, errs[1:])]
+        assert all(lo <= o <= hi for o in orders), (ext, errs, orders)
+
+
+def test_rollback_restores_every_fmu_exactly():
+    """An adaptive run with rejections forced at chosen attempts equals a straight replay of its accepted
+    steps: what a rejected step did to every FMU (the controller's 51 states included) is undone exactly."""
+    sc = _load(
+        "paper-sine",
+        stop_time=0.2,
+        output_interval=4e-3,
+        algorithm="adaptive",
+        extrapolation="linear",
+        record=REC,
+        adaptive={"rtol": 1e-2, "atol": 1e-5, "h_min": 1e-5, "h_max": 2e-3, "safety": 0.9},
+    )
+    seen = {}
+
+    def force(alg):
+        alg.reject_hook = lambda attempt, err: attempt in (3, 10, 11, 40)
+        seen["alg"] = alg
+
+    first = cosim.simulate(sc, hook=force)
+    alg = seen["alg"]
+    assert first.complete and sum(1 for *_, ok, _ in alg.steps if not ok) >= 4
+    schedule = alg.accepted_ns()
+
+    def replay(a):
+        a.schedule = schedule
+
+    second = cosim.simulate(sc, hook=replay)
+    for name in REC:
+        np.testing.assert_array_equal(second.signals[name], first.signals[name], err_msg=name)
+
+
+def test_adaptive_run_records_its_steps_and_reaches_zoh_accuracy_with_fewer_steps(tmp_path):
+    sc = _load("paper-sine-backstepping", stop_time=2.0, output_interval=4e-3, record=("plant.z_s",))
+    ref = reference.simulate(sc.with_changes(step=4e-3)).signals["plant.z_s"]
+    zoh = cosim.simulate(sc.with_changes(step=1e-3)).signals["plant.z_s"]
+    ad = sc.with_changes(
+        algorithm="adaptive",
+        extrapolation="linear",
+        adaptive={"rtol": 0.1, "atol": 1e-4, "h_min": 1e-5, "h_max": 4e-3, "safety": 0.9},
+    )
+    run = cosim.simulate(ad, out_dir=tmp_path)
+    summary = run.metadata["adaptive"]
+    assert (tmp_path / "steps.csv").read_text().count("\n") == summary["accepted"] + summary["rejected"] + 1
+    assert np.max(np.abs(run.signals["plant.z_s"] - ref)) < np.max(np.abs(zoh - ref))
+    assert summary["accepted"] + summary["rejected"] < 2000  # fewer attempts than ZOH's 2000 steps
+
+
+def test_bad_master_options_are_refused(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(f"""system = "{(ROOT / "scenarios" / "paper-loop.ssd").as_posix()}"
+[master]
+algorithm = "gauss-seidel"
+extrapolation = "cubic"
+rates = {{ plant = 0, tyre = 2 }}
+adaptive = {{ rtol = -1, bogus = 2 }}
+""")
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    for fragment in (
+        "master.extrapolation = 'cubic'",
+        "master.rates.plant = 0",
+        "master.adaptive.rtol = -1",
+        "master.adaptive.bogus: unknown key",
+    ):
+        assert fragment in err, err
