@@ -28,15 +28,14 @@ class {cls}(Fmi2Slave):
 
 def build(out: Path) -> dict[str, Path]:
     """Build one null FMU per pneucosim FMU into ``out``; model name -> path."""
-    from fmus.builder import pythonfmu_builder
-
-    FmuBuilder = pythonfmu_builder()
     from fmus.adaptive_fuzzy_controller_fmu import AdaptiveFuzzyController
+    from fmus.builder import build_script
     from fmus.pneumatic_quarter_car_fmu import PneumaticQuarterCar
     from fmus.proportional_valve_fmu import ProportionalValve
     from fmus.road_profile_fmu import RoadProfile
 
     paths = {}
+    out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         for cls in (RoadProfile, PneumaticQuarterCar, AdaptiveFuzzyController, ProportionalValve):
             name = f"Null{cls.__name__}"
@@ -46,7 +45,5 @@ def build(out: Path) -> dict[str, Path]:
                     cls=name, model=cls.__name__, inputs=list(cls.INPUTS), outputs=list(cls.OUTPUTS)
                 )
             )
-            paths[cls.__name__] = Path(
-                FmuBuilder.build_FMU(script, dest=out / f"{name}.fmu", needsExecutionTool=False)
-            )
+            paths[cls.__name__] = build_script(script, out / f"{name}.fmu", needsExecutionTool=False)
     return paths

@@ -68,29 +68,30 @@ def _digest(spec: FmuSpec) -> str:
     return h.hexdigest()
 
 
-def pythonfmu_builder():
-    """pythonfmu's ``FmuBuilder`` from the installed package.
-
-    A pythonfmu FMU loaded into this process puts its own resources folder (which bundles a copy of
-    pythonfmu without the binaries) first on ``sys.path``; if pythonfmu was first imported through it, the
-    builder would pack FMUs without binaries. Such a stale import is dropped and pythonfmu re-imported.
-    """
+def build_script(script: Path, dest: Path, **options) -> Path:
+    """Build any pythonfmu script into ``dest`` (an ``.fmu`` path) in a fresh interpreter (see ``build``)."""
+    import json
+    import subprocess
     import sys
 
-    mod = sys.modules.get("pythonfmu")
-    if mod is not None and not (Path(mod.__file__).parent / "resources" / "binaries").is_dir():
-        for name in [n for n in sys.modules if n == "pythonfmu" or n.startswith("pythonfmu.")]:
-            del sys.modules[name]
-        bundled = str(Path(mod.__file__).parent.parent)
-        sys.path[:] = [p for p in sys.path if p != bundled]
-    from pythonfmu.builder import FmuBuilder
-
-    return FmuBuilder
+    code = (
+        "import json, sys; from pythonfmu.builder import FmuBuilder; "
+        "print(FmuBuilder.build_FMU(sys.argv[1], dest=sys.argv[2], **json.loads(sys.argv[3])))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(script), str(dest), json.dumps(options)],
+        capture_output=True,
+        text=True,
+        cwd=Path(script).parent,
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"building {script} failed:\n{proc.stderr[-4000:]}")
+    return Path(dest)
 
 
 def build_one(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build one FMU into ``out_dir`` and return its path."""
-    FmuBuilder = pythonfmu_builder()
+    """Build one FMU into ``out_dir`` and return its path (in this interpreter: see ``build``)."""
+    from pythonfmu.builder import FmuBuilder
 
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="pneucosim_stage_") as tmp:
@@ -107,12 +108,33 @@ def build_one(spec: FmuSpec, out_dir: Path) -> Path:
 
 
 def build(out_dir: Path | None = None, *, only: tuple[str, ...] | None = None) -> list[Path]:
-    """Build every FMU (or those named in ``only``) into ``out_dir`` and record their source hashes."""
+    """Build every FMU (or those named in ``only``) into ``out_dir`` and record their source hashes.
+
+    The build runs in a fresh interpreter: once an FMU has been loaded into a process, its bundled copies
+    of pythonfmu and of the wrapper modules shadow the installed ones there, and pythonfmu's builder would
+    not recognise the wrapper classes (or would pack FMUs without binaries).
+    """
+    import subprocess
+    import sys
+
     out_dir = Path(out_dir or DEFAULT_OUT)
     specs = [s for s in FMUS if only is None or s.model in only]
-    written = [build_one(spec, out_dir) for spec in specs]
+    proc = subprocess.run(
+        [sys.executable, "-m", "fmus.builder", str(out_dir), *[s.model for s in specs]],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"building the FMUs failed:\n{proc.stderr[-4000:]}")
+    return [out_dir / f"{s.model}.fmu" for s in specs]
+
+
+def _build_here(out_dir: Path, models: list[str]) -> None:
+    specs = [s for s in FMUS if s.model in models]
+    for spec in specs:
+        build_one(spec, out_dir)
     _write_hashes(out_dir, {spec.model: _digest(spec) for spec in specs})
-    return written
 
 
 def _read_hashes(out_dir: Path) -> dict:
@@ -147,3 +169,9 @@ def ensure_built(out_dir: Path | None = None) -> tuple[dict[str, Path], list[Pat
     )
     rebuilt = build(out_dir, only=stale) if stale else []
     return {s.model: out_dir / f"{s.model}.fmu" for s in FMUS}, rebuilt
+
+
+if __name__ == "__main__":
+    import sys
+
+    _build_here(Path(sys.argv[1]), sys.argv[2:] or [s.model for s in FMUS])

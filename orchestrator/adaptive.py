@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from orchestrator.errors import CosimError
+from orchestrator.master import Algorithm
 
 
 def _weights(order: int, nodes: tuple[float, float, float], s: float) -> tuple[float, float, float]:
@@ -30,14 +31,15 @@ def _weights(order: int, nodes: tuple[float, float, float], s: float) -> tuple[f
     return tuple(w + [0.0] * (3 - len(w)))
 
 
-class AdaptiveJacobi:
-    """Variable-step Jacobi with extrapolated inputs, local error estimate, rollback and PI step control."""
+class AdaptiveJacobi(Algorithm):
+    """Variable-step Jacobi with extrapolated inputs, local error estimate, rollback and PI step control.
+    The initial exchange is the fixed-step algorithms' (``Algorithm.initial_exchange``)."""
 
     name = "adaptive"
 
     def __init__(self, slaves, t0: float, stop: float, options: dict, *, h0: float):
-        self.slaves = slaves
-        self.t0_ns, self.stop_ns = round(t0 * 1e9), round(stop * 1e9)
+        super().__init__(slaves, t0, h0)
+        self.stop_ns = round(stop * 1e9)
         self.opts = options
         self.h_min_ns = max(1, round(options["h_min"] * 1e9))
         self.h_max_ns = max(self.h_min_ns, round(options["h_max"] * 1e9))
@@ -52,15 +54,6 @@ class AdaptiveJacobi:
         )
         self.reject_hook = None  #: tests: callable(step number, error) -> True to force a rejection
         self.schedule = None  #: tests: an exact list of step sizes [ns] to take, all accepted
-
-    def initial_exchange(self, sweeps=None, *, settle=True):
-        for _ in range(sweeps or len(self.slaves)):
-            for s in self.slaves:
-                s.push_inputs()
-                s.pull_outputs()
-        if settle:
-            for s in self.slaves:
-                s.push_inputs()
 
     def _push(self, H1, H2, nodes, avail, s: float):
         for io in self.slaves:

@@ -175,3 +175,29 @@ def test_in_process_pure_models_reproduce_the_cosimulation_bit_for_bit():
     pure = inprocess.run(sc)
     for name in ("plant.z_s", "controller.u", "plant.P", "valve.mdot"):
         np.testing.assert_array_equal(pure[name], ours[name], err_msg=name)
+
+
+def test_ctrl_c_stops_at_a_communication_point_and_keeps_results(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator.cli", "run", str(PAPER), "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    for _ in range(200):  # wait until the stepping has started (the results file exists)
+        if (out / "results.csv").exists():
+            break
+        time.sleep(0.05)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted at t = " in err and "Traceback" not in err
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["run"]["complete"] is False
+    res = read_csv(out / "results.csv")
+    assert 1 < len(res) < 10001

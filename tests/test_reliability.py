@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 
-from fmus.builder import pythonfmu_builder
+from fmus.builder import build_script
 from orchestrator import cosim, scenario
 from orchestrator.cli import main
 from orchestrator.errors import FmuRefused
@@ -47,14 +47,9 @@ SSD = """<?xml version="1.0" encoding="UTF-8"?>
 @pytest.fixture(scope="module")
 def fault_fmus(tmp_path_factory):
     out = tmp_path_factory.mktemp("faults")
-    builder = pythonfmu_builder()
     return {
-        name: Path(
-            builder.build_FMU(
-                ROOT / "tests" / "fault_fmus" / f"{script}.py",
-                dest=out / f"{name}.fmu",
-                needsExecutionTool=False,
-            )
+        name: build_script(
+            ROOT / "tests" / "fault_fmus" / f"{script}.py", out / f"{name}.fmu", needsExecutionTool=False
         )
         for name, script in (
             ("FaultInjector", "fault_injector_fmu"),
