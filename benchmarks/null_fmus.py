@@ -21,6 +21,12 @@ class {cls}(Fmi2Slave):
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact))
 
+    def to_xml(self, model_options=None):
+        root = super().to_xml(model_options or {{}})
+        for unknown in root.iter("Unknown"):  # outputs depend on no input: no algebraic loop
+            unknown.set("dependencies", "")
+        return root
+
     def do_step(self, current_time, step_size):
         return True
 '''
