@@ -9,6 +9,7 @@ measured in this one run.
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -31,53 +32,18 @@ def main(argv=None) -> int:
     n = sc.n_steps
     system, mds, params = cosim.load_system(sc)
     rows = {}
-
-    def per_step(label, fn, note=""):
-        med, times, out = median_time(fn, args.repeats)
-        rows[label] = {"median_s": med, "runs_s": times, "per_step_us": 1e6 * med / n, "note": note}
-        print(
-            f"  {label:<34} {1e6 * med / n:9.1f} us/step   ({med:.2f} s median of {args.repeats})", flush=True
-        )
-        return out
-
-    print(f"paper loop, h = {sc.step} s, {sc.stop_time} s = {n} steps")
-    per_step(
-        "pneucosim master (whole run)", lambda: cosim.simulate(sc), "load, instantiate, init, step, record"
-    )
     loop_times = []
 
-    def master_loop():
+    def master_run():
         r = cosim.simulate(sc)
         loop_times.append(r.metadata["run"]["loop_wall_time"])
 
-    per_step("pneucosim master (stepping loop)", master_loop)
-    rows["pneucosim master (stepping loop)"]["median_s"] = sorted(loop_times)[len(loop_times) // 2]
-    rows["pneucosim master (stepping loop)"]["per_step_us"] = (
-        1e6 * rows["pneucosim master (stepping loop)"]["median_s"] / n
-    )
-    print(f"    (stepping loop alone: {rows['pneucosim master (stepping loop)']['per_step_us']:.1f} us/step)")
-    per_step(
-        "pure models in-process, no FMI", lambda: inprocess.run(sc), "same arithmetic, bit-identical result"
-    )
-    per_step(
-        "libcosim (same FMUs)", lambda: peers.run_libcosim(sc, system, params, mds), "fixed-step, observer on"
-    )
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         record = list(sc.record)
         container = peers.fmpy_container(system, mds, record, sc.step, tmp / "container.fmu")
         from fmpy import simulate_fmu
 
-        per_step(
-            "fmpy container_fmu (same FMUs)",
-            lambda: simulate_fmu(
-                str(container),
-                stop_time=sc.stop_time,
-                step_size=sc.step,
-                output_interval=sc.step,
-                output=record,
-            ),
-        )
         nulls = null_fmus.build(tmp / "null")
         null_system = system.__class__(
             tmp / "null.ssd",
@@ -99,11 +65,58 @@ def main(argv=None) -> int:
             )
         )
         null_sc = sc.with_changes(system=tmp / "null.ssd", parameters={})
-        per_step(
-            "FMI floor (FMUs doing nothing)",
-            lambda: cosim.simulate(null_sc, build=False),
-            "doStep + get/set through pythonfmu and ctypes, recorder on",
-        )
+        contenders = [
+            ("pneucosim master (whole run)", master_run, "load, instantiate, init, step, record"),
+            (
+                "pure models in-process, no FMI",
+                lambda: inprocess.run(sc),
+                "same arithmetic, bit-identical result",
+            ),
+            (
+                "libcosim (same FMUs)",
+                lambda: peers.run_libcosim(sc, system, params, mds),
+                "fixed-step, observer on",
+            ),
+            (
+                "fmpy container_fmu (same FMUs)",
+                lambda: simulate_fmu(
+                    str(container),
+                    stop_time=sc.stop_time,
+                    step_size=sc.step,
+                    output_interval=sc.step,
+                    output=record,
+                ),
+                "",
+            ),
+            (
+                "FMI floor (FMUs doing nothing)",
+                lambda: cosim.simulate(null_sc, build=False),
+                "doStep + get/set through pythonfmu and ctypes, recorder on",
+            ),
+        ]
+        times = {label: [] for label, _, _ in contenders}
+        print(f"paper loop, h = {sc.step} s, {sc.stop_time} s = {n} steps; {args.repeats} interleaved rounds")
+        for _ in range(args.repeats):  # interleaved, so that the machine's drift hits every contender alike
+            for label, fn, _ in contenders:
+                med, _, _ = median_time(fn, 1)
+                times[label].append(med)
+        for label, _, note in contenders:
+            med = statistics.median(times[label])
+            rows[label] = {
+                "median_s": med,
+                "runs_s": times[label],
+                "per_step_us": 1e6 * med / n,
+                "note": note,
+            }
+        loop = statistics.median(loop_times)
+        rows["pneucosim master (stepping loop)"] = {
+            "median_s": loop,
+            "runs_s": loop_times,
+            "per_step_us": 1e6 * loop / n,
+            "note": "the loop alone",
+        }
+    for label, r in rows.items():
+        print(f"  {label:<34} {r['per_step_us']:9.1f} us/step   (median {r['median_s']:.2f} s)")
     base = rows["pneucosim master (stepping loop)"]["per_step_us"]
     print("\nratios to pneucosim's stepping loop:")
     for label, r in rows.items():
