@@ -192,6 +192,7 @@ def write(result: dict, out_dir: Path) -> list[Path]:
         {LABELS.get(v, v): s for v, s in result["signals"].items()},
         out_dir,
         bounds={"proposed": result["signals"].get("proposed", {})},
+        prefix="compare_",
     )
     js = out_dir / "comparison.json"
     js.write_text(
@@ -206,8 +207,10 @@ def write(result: dict, out_dir: Path) -> list[Path]:
     rep = out_dir / "report.md"
     if rep.is_file() and "## Comparison of the controllers" not in rep.read_text():
         rep.write_text(
-            rep.read_text() + f"\n## Comparison of the controllers\n\n{markdown_block(result)}\n\n"
-            "Figures: see [comparison.md](comparison.md).\n"
+            rep.read_text()
+            + f"\n## Comparison of the controllers\n\n{markdown_block(result)}\n\n"
+            + "\n\n".join(f"![{f.stem}]({f.name})" for f in files)
+            + "\n"
         )
     return [js, md, *files]
 

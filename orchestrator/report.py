@@ -19,7 +19,7 @@ FIGURES = (
 )
 
 
-def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None) -> list[Path]:
+def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None, prefix: str = "") -> list[Path]:
     """One PNG per quantity with every run of ``runs`` (label -> signals) overlaid; returns the files."""
     out_dir = Path(out_dir)
     files = []
@@ -45,7 +45,7 @@ def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None) -> list[Pa
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8, loc="upper right")
         fig.tight_layout()
-        path = out_dir / f"{stem}.png"
+        path = out_dir / f"{prefix}{stem}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         files.append(path)

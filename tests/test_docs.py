@@ -26,11 +26,11 @@ def test_compare_writes_five_variants_and_the_readme_table_is_current(tmp_path):
     assert {
         "comparison.md",
         "comparison.json",
-        "displacement.png",
-        "acceleration.png",
-        "rsd.png",
-        "rtf.png",
-        "voltage.png",
+        "compare_displacement.png",
+        "compare_acceleration.png",
+        "compare_rsd.png",
+        "compare_rtf.png",
+        "compare_voltage.png",
     } <= names
     assert list(result["variants"]) == list(compare.VARIANTS) and list(result["reference"]) == list(
         compare.VARIANTS
