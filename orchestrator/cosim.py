@@ -324,6 +324,14 @@ def simulate(
             every,
             n_rows,
         )
+        if scenario.exchange == "connection-order":
+            by = {io.name: io for io in cosim.io}
+            plan = {}
+            for k in system.connections:
+                plan.setdefault(k.dst, [])
+                if by[k.src] not in plan[k.dst]:
+                    plan[k.dst].append(by[k.src])
+            algorithm.exchange_plan = [(by[d], srcs) for d, srcs in plan.items()]
         if hook is not None:  # tests and instrumentation: see or adjust the algorithm before it runs
             hook(algorithm)
         cosim.initialize(algorithm)

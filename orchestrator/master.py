@@ -106,6 +106,8 @@ class Algorithm:
         # t_n = (t0_ns + n*h_ns)/1e9 is the same double in every tool that counts time this way
         self.t0_ns, self.h_ns = round(t0 * 1e9), round(h * 1e9)
         self.history = None  #: (H1, H2, available points) when some input extrapolates
+        #: "connection-order" exchange: [(destination, [its sources])] in the order of the connections
+        self.exchange_plan = None
 
     def time(self, n: int) -> float:
         """``t_n`` [s] from the integer step count."""
@@ -154,6 +156,16 @@ class Jacobi(Algorithm):
             if n % s.rate == 0:
                 s.slave.do_step(t, h if s.rate == 1 else self.time(n + s.rate) - t)
         hist = self.history
+        if self.exchange_plan is not None:
+            # connection-order exchange: each destination, in the order of its first connection, reads its
+            # sources just before its inputs are set, so feedthrough outputs already see the new inputs
+            for dst, sources in self.exchange_plan:
+                for src in sources:
+                    src.pull_outputs()
+                dst.push_inputs()
+            for s in slaves:
+                s.pull_outputs()
+            return
         if hist is None:
             for s in slaves:
                 if (n + 1) % s.rate == 0:

@@ -6,7 +6,9 @@
 
     [experiment]   start_time = 0.0, stop_time = 10.0
     [master]       algorithm = "jacobi" | "gauss-seidel", step = 1e-3 [s], step_timeout = 0 [s wall, 0 = none],
-                   initial_exchange = "iterate" | "single-pass"
+                   initial_exchange = "iterate" | "single-pass", exchange = "simultaneous" | "connection-order",
+                   extrapolation = "zoh" | "linear" | "quadratic", extrapolate = {...}, rates = {...},
+                   adaptive = {rtol, atol, h_min, h_max, safety} (algorithm = "adaptive")
     [output]       interval = 1e-3 [s], variables = ["plant.z_s", ...]
     [regress]      steps = [...] [s], horizon = 2.0 [s], thresholds = { "plant.z_s" = 1e-3, ... } (max errors)
     [parameters.<component>]  <parameter> = <value>    (on top of the SSD's bindings)
@@ -32,6 +34,7 @@ ALGORITHMS = ("jacobi", "gauss-seidel", "adaptive")
 EXTRAPOLATIONS = ("zoh", "linear", "quadratic")
 ADAPTIVE_KEYS = {"rtol": 1e-3, "atol": 1e-6, "h_min": 1e-5, "h_max": 4e-3, "safety": 0.9}
 INITIAL_EXCHANGE = ("iterate", "single-pass")
+EXCHANGES = ("simultaneous", "connection-order")
 DEFAULT_RECORD = (
     "road.z_r",
     "plant.z_s",
@@ -76,6 +79,7 @@ class Scenario:
     step: float = 1e-3
     algorithm: str = "jacobi"
     initial_exchange: str = "iterate"  #: "iterate" until feedthrough settles, or one "single-pass"
+    exchange: str = "simultaneous"  #: Jacobi: all outputs read, then all inputs set; or "connection-order"
     extrapolation: str = "zoh"  #: inputs from the last 1, 2 or 3 communication points: zoh, linear, quadratic
     extrapolate: dict = field(
         default_factory=dict
@@ -239,6 +243,12 @@ def from_dict(data: dict, path: Path) -> Scenario:
             problems.append(f"master.initial_exchange = {v!r}: must be one of {', '.join(INITIAL_EXCHANGE)}")
         else:
             kw["initial_exchange"] = v
+    if "exchange" in master:
+        v = master["exchange"]
+        if v not in EXCHANGES:
+            problems.append(f"master.exchange = {v!r}: must be one of {', '.join(EXCHANGES)}")
+        else:
+            kw["exchange"] = v
     if "extrapolation" in master:
         v = master["extrapolation"]
         if v not in EXTRAPOLATIONS:
@@ -296,6 +306,12 @@ def from_dict(data: dict, path: Path) -> Scenario:
     ):
         problems.append(
             'master.algorithm = \'gauss-seidel\': multi-rate and extrapolation need "jacobi" or "adaptive"'
+        )
+    if kw.get("exchange") == "connection-order" and (
+        alg != "jacobi" or kw.get("rates") or kw.get("extrapolate") or kw.get("extrapolation", "zoh") != "zoh"
+    ):
+        problems.append(
+            "master.exchange = 'connection-order': only for single-rate \"jacobi\" with zero-order hold"
         )
     if alg == "adaptive" and kw.get("rates"):
         problems.append("master.algorithm = 'adaptive': multi-rate is not combined with the adaptive step")

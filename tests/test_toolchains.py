@@ -65,6 +65,24 @@ def test_toolbox_container_agrees_with_the_master(tmp_path, algorithm):
     _close(ours, theirs, record)
 
 
+def test_fmpy_container_agrees_with_the_master_in_its_exchange_order(tmp_path):
+    """fmpy's Rust container steps every FMU (Jacobi), then passes connections one by one in their order, so a
+    feedthrough output already sees the inputs set before it; before the first step it passes them once.
+    The master does the same with exchange = "connection-order" and initial_exchange = "single-pass"."""
+    sc = scenario.load(PAPER).with_changes(
+        stop_time=2.0, initial_exchange="single-pass", exchange="connection-order"
+    )
+    system, mds, params = cosim.load_system(sc)
+    record = ["plant.z_s", "plant.zddot_s", "plant.P", "controller.u", "valve.mdot", "plant.RTF"]
+    fmu = peers.fmpy_container(system, mds, record, sc.step, tmp_path / "container.fmu")
+    theirs = simulate_fmu(
+        str(fmu), stop_time=sc.stop_time, step_size=sc.step, output_interval=sc.step, output=record
+    )
+    ours = cosim.simulate(sc).signals
+    assert len(theirs) == len(ours["time"])
+    _close(ours, theirs, record)
+
+
 def test_controller_alone_from_recorded_csv_reproduces_the_closed_loop_command(tmp_path):
     sc = scenario.load(PAPER).with_changes(stop_time=2.0)
     run = cosim.simulate(sc, out_dir=tmp_path / "loop").signals
