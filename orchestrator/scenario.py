@@ -231,30 +231,18 @@ def from_dict(data: dict, path: Path) -> Scenario:
         problems.append(
             f"output.interval = {kw['output_interval']!r}: must be a whole multiple of master.step = {step!r}"
         )
-    if "algorithm" in master:
-        alg = master["algorithm"]
-        if alg not in ALGORITHMS:
-            problems.append(f"master.algorithm = {alg!r}: must be one of {', '.join(ALGORITHMS)}")
-        else:
-            kw["algorithm"] = alg
-    if "initial_exchange" in master:
-        v = master["initial_exchange"]
-        if v not in INITIAL_EXCHANGE:
-            problems.append(f"master.initial_exchange = {v!r}: must be one of {', '.join(INITIAL_EXCHANGE)}")
-        else:
-            kw["initial_exchange"] = v
-    if "exchange" in master:
-        v = master["exchange"]
-        if v not in EXCHANGES:
-            problems.append(f"master.exchange = {v!r}: must be one of {', '.join(EXCHANGES)}")
-        else:
-            kw["exchange"] = v
-    if "extrapolation" in master:
-        v = master["extrapolation"]
-        if v not in EXTRAPOLATIONS:
-            problems.append(f"master.extrapolation = {v!r}: must be one of {', '.join(EXTRAPOLATIONS)}")
-        else:
-            kw["extrapolation"] = v
+    for key, allowed in (
+        ("algorithm", ALGORITHMS),
+        ("initial_exchange", INITIAL_EXCHANGE),
+        ("exchange", EXCHANGES),
+        ("extrapolation", EXTRAPOLATIONS),
+    ):
+        if key in master:
+            v = master[key]
+            if not isinstance(v, str) or v not in allowed:
+                problems.append(f"master.{key} = {v!r}: must be one of {', '.join(allowed)}")
+            else:
+                kw[key] = v
     ext = master.get("extrapolate", {})
     if not isinstance(ext, dict):
         problems.append(f'master.extrapolate = {ext!r}: must be a table of "component.input" = extrapolation')
