@@ -38,6 +38,8 @@ def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None, prefix: st
             for sig in runs.values():
                 if "valve.u_applied" in sig and len(runs) == 1:
                     ax.plot(sig["time"], sig["valve.u_applied"], lw=0.8, label="applied (after valve)")
+        if stem == "voltage":  # commands reach thousands of volts while the valve applies at most u_L = 10 V
+            ax.set_yscale("symlog", linthresh=10.0)
         ax.set_title(title)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(ylabel)
