@@ -49,20 +49,35 @@ def test_export_ssp_is_standard_and_libcosim_runs_it(tmp_path):
     _close(ours, theirs, sc.record)
 
 
-@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
-def test_toolbox_container_agrees_with_the_master(tmp_path, algorithm):
-    sc = scenario.load(PAPER).with_changes(stop_time=2.0, algorithm=algorithm)
+CONTAINER_RECORD = ["plant.z_s", "plant.zddot_s", "plant.P", "controller.u", "valve.mdot", "plant.RTF"]
+
+
+def _container_agrees(sc, make_container):
+    """Run the container FMU ``make_container(system, mds)`` builds under fmpy.simulate_fmu and compare it with
+    the master on the same scenario."""
     system, mds, params = cosim.load_system(sc)
-    record = ["plant.z_s", "plant.zddot_s", "plant.P", "controller.u", "valve.mdot", "plant.RTF"]
-    fmu = peers.toolbox_container(
-        system, record, sc.step, tmp_path / "container.fmu", sequential=algorithm == "gauss-seidel"
-    )
+    fmu = make_container(system, mds)
     theirs = simulate_fmu(
-        str(fmu), stop_time=sc.stop_time, step_size=sc.step, output_interval=sc.step, output=record
+        str(fmu), stop_time=sc.stop_time, step_size=sc.step, output_interval=sc.step, output=CONTAINER_RECORD
     )
     ours = cosim.simulate(sc).signals
     assert len(theirs) == len(ours["time"])
-    _close(ours, theirs, record)
+    _close(ours, theirs, CONTAINER_RECORD)
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_toolbox_container_agrees_with_the_master(tmp_path, algorithm):
+    sc = scenario.load(PAPER).with_changes(stop_time=2.0, algorithm=algorithm)
+    _container_agrees(
+        sc,
+        lambda system, mds: peers.toolbox_container(
+            system,
+            CONTAINER_RECORD,
+            sc.step,
+            tmp_path / "container.fmu",
+            sequential=algorithm == "gauss-seidel",
+        ),
+    )
 
 
 def test_fmpy_container_agrees_with_the_master_in_its_exchange_order(tmp_path):
@@ -72,15 +87,12 @@ def test_fmpy_container_agrees_with_the_master_in_its_exchange_order(tmp_path):
     sc = scenario.load(PAPER).with_changes(
         stop_time=2.0, initial_exchange="single-pass", exchange="connection-order"
     )
-    system, mds, params = cosim.load_system(sc)
-    record = ["plant.z_s", "plant.zddot_s", "plant.P", "controller.u", "valve.mdot", "plant.RTF"]
-    fmu = peers.fmpy_container(system, mds, record, sc.step, tmp_path / "container.fmu")
-    theirs = simulate_fmu(
-        str(fmu), stop_time=sc.stop_time, step_size=sc.step, output_interval=sc.step, output=record
+    _container_agrees(
+        sc,
+        lambda system, mds: peers.fmpy_container(
+            system, mds, CONTAINER_RECORD, sc.step, tmp_path / "container.fmu"
+        ),
     )
-    ours = cosim.simulate(sc).signals
-    assert len(theirs) == len(ours["time"])
-    _close(ours, theirs, record)
 
 
 def test_controller_alone_from_recorded_csv_reproduces_the_closed_loop_command(tmp_path):
