@@ -4,14 +4,17 @@ VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 
-.PHONY: demo test build baseline clean
+LOCK    := constraints.txt
+
+.PHONY: demo test build baseline clean lock
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -c $(LOCK) pip
 
-$(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+# the pinned versions of constraints.txt: a fresh clone installs what the last `make lock` tested
+$(STAMP): $(BIN)/python pyproject.toml $(LOCK)
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[test]'
 	touch $(STAMP)
 
 build: $(STAMP)
@@ -30,6 +33,15 @@ test: $(STAMP)
 # refresh the committed regression baseline on purpose (then commit tests/data with a reason)
 baseline: $(STAMP)
 	$(BIN)/pneucosim reference scenarios/paper-sine.toml --out runs/baseline --baseline tests/data
+
+# re-resolve every dependency to its newest release allowed by pyproject.toml and pin the result
+lock:
+	rm -rf .lock-venv && $(PY) -m venv .lock-venv
+	.lock-venv/bin/python -m pip install --quiet --upgrade pip
+	.lock-venv/bin/python -m pip install --quiet '.[test]'
+	{ sed -n '1,2p' $(LOCK); echo "pip==$$(.lock-venv/bin/python -m pip --version | cut -d' ' -f2)"; \
+	  .lock-venv/bin/python -m pip freeze --exclude-editable | grep -iv '^pneucosim'; } > $(LOCK).new
+	mv $(LOCK).new $(LOCK) && rm -rf .lock-venv
 
 clean:
 	rm -rf fmus/build runs .pytest_cache

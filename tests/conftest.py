@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import settings
 
 from fmus import builder
+
+# Every property test draws the same cases on every run and machine: derandomized, no example database
+# (a database would replay cases found by earlier runs, so a clean clone and a used checkout would differ).
+settings.register_profile("pneucosim", derandomize=True, database=None, deadline=None)
+settings.load_profile("pneucosim")
 
 
 @pytest.fixture(scope="session")

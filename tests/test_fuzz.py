@@ -20,9 +20,8 @@ from orchestrator.cli import main
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = (ROOT / "fmus" / "build").as_posix()
-CASES = settings(
-    max_examples=1000, deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck)
-)
+# on top of the session's fixed, database-free profile (conftest.py): the same 1000 cases every run
+CASES = settings(max_examples=1000, suppress_health_check=list(HealthCheck))
 
 
 def toml_value(v) -> str:
@@ -84,7 +83,7 @@ junk = st.one_of(
     st.text(max_size=12),
     st.booleans(),
     st.lists(st.integers(-3, 3), max_size=3),
-    st.just({}),
+    st.builds(dict),  # a fresh table per draw: a shared {} would be mutated by later draws
     st.sampled_from(
         [
             "plant.nothing",

@@ -88,7 +88,7 @@ junk = st.one_of(
     st.text(max_size=8),
     st.booleans(),
     st.lists(st.integers(-2, 2), max_size=3),
-    st.just({}),
+    st.builds(dict),  # a fresh table per draw: a shared {} would be mutated by later draws
     st.sampled_from(
         [
             "grid",
