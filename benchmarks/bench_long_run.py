@@ -16,8 +16,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from pneucosim.orchestrator import cosim, scenario  # noqa: E402
+
 from benchmarks.common import machine, write  # noqa: E402
-from orchestrator import cosim, scenario  # noqa: E402
 
 
 def rss_mib() -> float:

@@ -17,10 +17,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from pneucosim.orchestrator import cosim, inprocess, scenario  # noqa: E402
+from pneucosim.orchestrator.system import write_ssd  # noqa: E402
+
 from benchmarks import null_fmus  # noqa: E402
 from benchmarks.common import machine, median_time, write  # noqa: E402
-from orchestrator import cosim, inprocess, peers, scenario  # noqa: E402
-from orchestrator.system import write_ssd  # noqa: E402
+from tests import peers  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -74,7 +76,7 @@ def main(argv=None) -> int:
             ),
             (
                 "libcosim (same FMUs)",
-                lambda: peers.run_libcosim(sc, system, params, mds),
+                lambda: peers.run_libcosim(sc, system, params),
                 "fixed-step, observer on",
             ),
             (

@@ -17,12 +17,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from pneucosim.orchestrator import scenario  # noqa: E402
+
 from benchmarks.common import machine, write  # noqa: E402
-from orchestrator import scenario  # noqa: E402
 
 CHILD = """
 import resource, sys, time
-from orchestrator.cli import main
+from pneucosim.orchestrator.cli import main
 t = time.perf_counter()
 code = main(sys.argv[1:])
 wall = time.perf_counter() - t

@@ -17,8 +17,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from pneucosim.orchestrator import sweep as sw  # noqa: E402
+
 from benchmarks.common import machine, write  # noqa: E402
-from orchestrator import sweep as sw  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -34,11 +34,11 @@ class {cls}(Fmi2Slave):
 
 def build(out: Path) -> dict[str, Path]:
     """Build one null FMU per pneucosim FMU into ``out``; model name -> path."""
-    from fmus.adaptive_fuzzy_controller_fmu import AdaptiveFuzzyController
-    from fmus.builder import build_script
-    from fmus.pneumatic_quarter_car_fmu import PneumaticQuarterCar
-    from fmus.proportional_valve_fmu import ProportionalValve
-    from fmus.road_profile_fmu import RoadProfile
+    from pneucosim.fmus.adaptive_fuzzy_controller_fmu import AdaptiveFuzzyController
+    from pneucosim.fmus.builder import build_script
+    from pneucosim.fmus.pneumatic_quarter_car_fmu import PneumaticQuarterCar
+    from pneucosim.fmus.proportional_valve_fmu import ProportionalValve
+    from pneucosim.fmus.road_profile_fmu import RoadProfile
 
     paths = {}
     out.mkdir(parents=True, exist_ok=True)

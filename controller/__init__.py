@@ -10,8 +10,8 @@ A controller is a dynamic system with explicit state::
 No FMI here: ``fmus/adaptive_fuzzy_controller_fmu.py`` wraps this package.
 """
 
-from controller.core import DIAGNOSTICS, ControllerState, advance, init, outputs, step
-from controller.params import VARIANTS, ControllerGains, table2
+from .core import DIAGNOSTICS, ControllerState, advance, init, outputs, step
+from .params import VARIANTS, ControllerGains, table2
 
 __all__ = [
     "DIAGNOSTICS",

@@ -21,8 +21,8 @@ using the compensated errors ``z_i = e_i - mu_i`` in the cross terms, as command
 
 from __future__ import annotations
 
-from controller import command_filter, ppf
-from controller.params import ControllerGains
+from . import command_filter, ppf
+from .params import ControllerGains
 
 
 def nominal(y, g: ControllerGains):

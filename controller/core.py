@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from controller import baselines, ppf, proposed
-from controller.params import ControllerGains
-from fmus.integrators import rk4_step, substeps
-from fmus.validation import StateError
+from ..fmus.integrators import rk4_step, substeps
+from ..fmus.validation import StateError
+from . import baselines, fuzzy, ppf, proposed
+from .params import ControllerGains
 
 #: names of ``outputs(...)``, in order
 DIAGNOSTICS = (
@@ -136,7 +136,7 @@ def outputs(state: ControllerState, y, t: float, g: ControllerGains) -> list[flo
     if law is not None:
         x = state.x
         xh = x[proposed.XH]
-        norms = [math.sqrt(sum(v * v for v in x[s])) for s in (proposed.TH2, proposed.TH3, proposed.THG)]
+        norms = [math.sqrt(fuzzy.dot(x[s], x[s])) for s in (proposed.TH2, proposed.TH3, proposed.THG)]
         ghat = law.ghat
     else:
         xh = (y[0], y[1], y[4]) if g.variant != "passive" else (0.0, 0.0, 0.0)

@@ -8,7 +8,6 @@ memberships. So ``S(x1, x2, x5) = n(x1) (x) n(x2) (x) n(x5)`` (outer product, ru
 from __future__ import annotations
 
 import math
-from operator import mul
 
 
 def memberships(x: float, s: float) -> tuple[float, float, float]:
@@ -41,5 +40,12 @@ def extend(grid: list[float], n: tuple[float, ...]) -> list[float]:
 
 
 def dot(theta, s) -> float:
-    """``theta^T S`` (16)."""
-    return sum(map(mul, theta, s))
+    """``theta^T S`` (16), summed left to right in plain floating point.
+
+    Not ``sum()``: CPython 3.12 made ``sum()`` of floats compensated, so results would depend on the host's
+    Python minor. This loop gives the same bits on every CPython (and equals ``sum()`` of 3.11 and older).
+    """
+    acc = 0.0
+    for a, b in zip(theta, s):
+        acc += a * b
+    return acc

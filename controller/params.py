@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fmus.validation import ParameterError, check_fields, param, require
+from ..fmus.validation import ParameterError, check_fields, param, require
 
 VARIANTS = ("proposed", "passive", "backstepping", "back_cfc", "back_ppf")
 

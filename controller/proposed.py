@@ -24,9 +24,9 @@ xhat_5)``, ``S_G(xhat_1)``.
 
 from __future__ import annotations
 
-from controller import command_filter, fuzzy, ppf
-from controller.observer import observer_rhs, serial_parallel_rhs
-from controller.params import ControllerGains
+from . import command_filter, fuzzy, ppf
+from .observer import observer_rhs, serial_parallel_rhs
+from .params import ControllerGains
 
 # named indices of the flat state vector
 XH = slice(0, 3)  #: observer (29): xhat_1, xhat_2, xhat_5

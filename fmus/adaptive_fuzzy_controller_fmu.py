@@ -2,8 +2,8 @@
 
 import dataclasses
 
-import controller
-from fmus.slavebase import PneucosimSlave
+from .. import controller
+from .slavebase import PneucosimSlave
 
 
 class AdaptiveFuzzyController(PneucosimSlave):

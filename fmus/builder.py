@@ -1,17 +1,38 @@
-"""Build the pneucosim FMUs with pythonfmu, each bundling exactly the pure modules it needs.
+"""Build the pneucosim FMUs: each one a self-contained Python package under a name of its own.
+
+All Python FMUs of a process share one interpreter and one ``sys.modules``, and pythonfmu puts each FMU's
+``resources/`` first on ``sys.path``: two FMUs that ship different contents under the same module name break
+each other, whichever is imported first wins. So every FMU built here ships its code as one package named
+after the FMU and a hash of everything it bundles::
+
+    resources/
+      PneumaticQuarterCar_<tag>.py                  the slave module pythonfmu imports (slavemodule.txt)
+      pneucosim_pneumaticquartercar_<tag>/          the package: the FMU's modules, with relative imports
+        fmus/plant.py, fmus/slavebase.py, ...
+        _pythonfmu/                                 pythonfmu's runtime, the one this FMU's binary was built with
+
+``<tag>`` is the first 12 hex digits of the SHA-256 of the model name and every bundled file, so two FMUs share
+a module name only if they ship identical code: any FMU loads beside any other, of this build or another.
+pythonfmu's own builder cannot rename its runtime, so the archive is written here, with pythonfmu's binaries.
 
 ``build(out_dir)`` writes one ``<Model>.fmu`` per entry of ``FMUS``; ``ensure_built(out_dir)`` rebuilds only
-when the sources an FMU bundles changed (a content hash is kept beside the FMUs in ``sources.json``).
+when the sources an FMU bundles changed (the tags are kept beside the FMUs in ``sources.json``).
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
-import shutil
+import sys
 import tempfile
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from xml.dom.minidom import parseString
+from xml.etree.ElementTree import tostring
+
+from . import documentation
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_OUT = ROOT / "fmus" / "build"
@@ -19,17 +40,44 @@ DEFAULT_OUT = ROOT / "fmus" / "build"
 #: FMI capability flags written into every modelDescription.xml
 OPTIONS = {"needsExecutionTool": False, "canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 
+#: pythonfmu's runtime modules (its builder and command line stay out of the FMUs)
+PYTHONFMU_RUNTIME = ("_version", "default_experiment", "enums", "fmi2slave", "logmsg", "variables")
+PYTHONFMU_INIT = '''"""pythonfmu's runtime, bundled with this FMU under a private name (see pneucosim's fmus/builder.py)."""
+
+from ._version import __version__
+from .default_experiment import DefaultExperiment
+from .enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
+from .fmi2slave import Fmi2Slave
+from .variables import Boolean, Integer, Real, String
+'''
+
+
+#: the slave module pythonfmu imports. Its loader also re-runs this file in the module's namespace at every
+#: fmi2Instantiate and then releases one reference to that namespace too many (it decrefs the borrowed result of
+#: PyModule_GetDict): the namespace would be freed at the second instance. Each run keeps one function, which
+#: holds one reference to the namespace, so every instantiation leaves the count where it was.
+SLAVE_MODULE = '''"""pythonfmu entry point of FMU {model} (pneucosim build {tag})."""
+
+from {pkg}.{wrapper} import {model}  # noqa: F401
+
+globals().setdefault("_references_to_this_namespace", []).append(lambda: None)
+'''
+
 
 @dataclass(frozen=True)
 class FmuSpec:
-    """One FMU: its model name, wrapper script and the pure modules (package-relative paths) it bundles."""
+    """One FMU: its model (class) name, wrapper module, the modules it bundles and the host packages it needs."""
 
     model: str
-    script: str
+    #: the wrapper module, a path relative to the repository root
+    wrapper: str
+    #: every other module it bundles (repository-relative paths)
     modules: tuple[str, ...]
+    #: Python packages the host must provide besides the standard library
+    needs: tuple[str, ...] = ()
 
     def sources(self) -> list[Path]:
-        return [ROOT / self.script] + [ROOT / m for m in self.modules]
+        return [ROOT / m for m in (self.wrapper, *self.modules)]
 
 
 CONTROLLER_MODULES = (
@@ -51,7 +99,7 @@ FMUS = (
         _BASE + ("fmus/integrators.py", "fmus/plant.py"),
     ),
     FmuSpec("ProportionalValve", "fmus/proportional_valve_fmu.py", _BASE + ("fmus/valve.py",)),
-    FmuSpec("RoadProfile", "fmus/road_profile_fmu.py", _BASE + ("fmus/road.py",)),
+    FmuSpec("RoadProfile", "fmus/road_profile_fmu.py", _BASE + ("fmus/road.py",), needs=("numpy",)),
     FmuSpec(
         "AdaptiveFuzzyController",
         "fmus/adaptive_fuzzy_controller_fmu.py",
@@ -60,19 +108,100 @@ FMUS = (
 )
 
 
+def _pythonfmu_dir() -> Path:
+    import pythonfmu
+
+    return Path(pythonfmu.__file__).resolve().parent
+
+
+def _bundle(spec: FmuSpec) -> dict[str, bytes]:
+    """Package-relative path -> content of every file the FMU's package holds (the package's own
+    ``__init__.py`` aside, which names the tag)."""
+    files = {m: (ROOT / m).read_bytes() for m in sorted((spec.wrapper, *spec.modules))}
+    if "controller/__init__.py" not in files and any(m.startswith("controller/") for m in files):
+        raise ValueError(f"{spec.model}: bundles controller modules without controller/__init__.py")
+    runtime = _pythonfmu_dir()
+    for name in PYTHONFMU_RUNTIME:
+        files[f"_pythonfmu/{name}.py"] = (runtime / f"{name}.py").read_bytes()
+    files["_pythonfmu/__init__.py"] = PYTHONFMU_INIT.encode()
+    return files
+
+
 def _digest(spec: FmuSpec) -> str:
-    h = hashlib.sha256()
-    for path in spec.sources():
-        h.update(path.relative_to(ROOT).as_posix().encode())
-        h.update(path.read_bytes())
+    h = hashlib.sha256(spec.model.encode())
+    for name, content in sorted(_bundle(spec).items()):
+        h.update(b"\0" + name.encode() + b"\0" + content)
     return h.hexdigest()
 
 
+def package_name(spec: FmuSpec, tag: str) -> str:
+    """The FMU's own package name: model and build tag (a valid, lower-case Python identifier)."""
+    return f"pneucosim_{spec.model.lower()}_{tag}"
+
+
+def _stage(spec: FmuSpec, stage: Path, tag: str) -> str:
+    """Lay out ``resources/`` in ``stage``; return the slave module's name."""
+    pkg = package_name(spec, tag)
+    for name, content in _bundle(spec).items():
+        target = stage / pkg / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(content)
+    (stage / pkg / "__init__.py").write_text(
+        f'"""FMU {spec.model}, built by pneucosim: its code under a name of its own (build {tag})."""\n'
+    )
+    slave = f"{spec.model}_{tag}"
+    wrapper = Path(spec.wrapper).with_suffix("").as_posix().replace("/", ".")
+    (stage / f"{slave}.py").write_text(
+        SLAVE_MODULE.format(model=spec.model, tag=tag, pkg=pkg, wrapper=wrapper)
+    )
+    (stage / "slavemodule.txt").write_text(slave)
+    return slave
+
+
+def _model_description(stage: Path, slave: str, spec: FmuSpec):
+    """Import the staged slave module (as a host will) and let the class write its model description."""
+    sys.path.insert(0, str(stage))
+    try:
+        cls = getattr(importlib.import_module(slave), spec.model)
+        xml = cls(instance_name="build", resources=str(stage)).to_xml()
+    finally:
+        sys.path.remove(str(stage))
+    for option, value in OPTIONS.items():
+        xml.find("CoSimulation").set(option, str(value).lower())
+    return xml
+
+
+def build_one(spec: FmuSpec, out_dir: Path) -> Path:
+    """Build one FMU into ``out_dir`` and return its path (in this interpreter: see ``build``)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tag = _digest(spec)[:12]
+    dest = out_dir / f"{spec.model}.fmu"
+    with tempfile.TemporaryDirectory(prefix="pneucosim_stage_") as tmp:
+        stage = Path(tmp)
+        slave = _stage(spec, stage, tag)
+        xml = _model_description(stage, slave, spec)
+        html = documentation.render(spec, xml, sys.modules[slave])
+        partial = dest.with_suffix(".fmu.partial")
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as fmu:
+            fmu.writestr(
+                "modelDescription.xml", parseString(tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
+            )
+            fmu.writestr("documentation/index.html", html)
+            for f in sorted(stage.rglob("*")):
+                if f.is_file() and "__pycache__" not in f.parts:
+                    fmu.write(f, (Path("resources") / f.relative_to(stage)).as_posix())
+            binaries = _pythonfmu_dir() / "resources" / "binaries"
+            for lib in sorted(p for ext in ("*.so", "*.dll", "*.dylib") for p in binaries.rglob(ext)):
+                platform = lib.parent.relative_to(binaries).as_posix()
+                fmu.write(lib, f"binaries/{platform}/{spec.model}{lib.suffix}")
+        partial.replace(dest)
+    return dest
+
+
 def build_script(script: Path, dest: Path, **options) -> Path:
-    """Build any pythonfmu script into ``dest`` (an ``.fmu`` path) in a fresh interpreter (see ``build``)."""
-    import json
+    """Build any pythonfmu script into ``dest`` (an ``.fmu`` path) with pythonfmu's own builder, in a fresh
+    interpreter (see ``build``): for FMUs that are not pneucosim's (tests, benchmarks)."""
     import subprocess
-    import sys
 
     code = (
         "import json, sys; from pythonfmu.builder import FmuBuilder; "
@@ -89,38 +218,18 @@ def build_script(script: Path, dest: Path, **options) -> Path:
     return Path(dest)
 
 
-def build_one(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build one FMU into ``out_dir`` and return its path (in this interpreter: see ``build``)."""
-    from pythonfmu.builder import FmuBuilder
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="pneucosim_stage_") as tmp:
-        stage = Path(tmp)
-        for module in spec.modules:
-            target = stage / module
-            target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / module, target)
-        packages = sorted({stage / Path(m).parts[0] for m in spec.modules})
-        fmu = FmuBuilder.build_FMU(
-            ROOT / spec.script, dest=out_dir / f"{spec.model}.fmu", project_files=packages, **OPTIONS
-        )
-    return Path(fmu)
-
-
 def build(out_dir: Path | None = None, *, only: tuple[str, ...] | None = None) -> list[Path]:
     """Build every FMU (or those named in ``only``) into ``out_dir`` and record their source hashes.
 
-    The build runs in a fresh interpreter: once an FMU has been loaded into a process, its bundled copies
-    of pythonfmu and of the wrapper modules shadow the installed ones there, and pythonfmu's builder would
-    not recognise the wrapper classes (or would pack FMUs without binaries).
+    The build runs in a fresh interpreter: a process that has loaded an FMU holds that FMU's modules, and
+    importing a wrapper to write its model description must find the staged copy, not those.
     """
     import subprocess
-    import sys
 
     out_dir = Path(out_dir or DEFAULT_OUT)
     specs = [s for s in FMUS if only is None or s.model in only]
     proc = subprocess.run(
-        [sys.executable, "-m", "fmus.builder", str(out_dir), *[s.model for s in specs]],
+        [sys.executable, "-m", "pneucosim.fmus.builder", str(out_dir), *[s.model for s in specs]],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -172,6 +281,4 @@ def ensure_built(out_dir: Path | None = None) -> tuple[dict[str, Path], list[Pat
 
 
 if __name__ == "__main__":
-    import sys
-
     _build_here(Path(sys.argv[1]), sys.argv[2:] or [s.model for s in FMUS])

@@ -17,8 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fmus.integrators import rk4, substeps
-from fmus.validation import ParameterError, StateError, check_fields, param, require
+from .integrators import rk4, substeps
+from .validation import ParameterError, StateError, check_fields, param, require
 
 #: state names, in order
 STATES = ("z_s", "zdot_s", "z_u", "zdot_u", "P")

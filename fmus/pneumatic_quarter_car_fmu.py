@@ -1,7 +1,7 @@
 """FMU ``PneumaticQuarterCar``: the quarter car with the thermodynamic air bellow (``fmus/plant.py``)."""
 
-from fmus import plant
-from fmus.slavebase import PneucosimSlave
+from . import plant
+from .slavebase import PneucosimSlave
 
 
 class PneumaticQuarterCar(PneucosimSlave):

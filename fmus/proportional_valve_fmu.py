@@ -1,7 +1,7 @@
 """FMU ``ProportionalValve``: dead zone (6), erf saturation (2), flow factor and spool lag (``fmus/valve.py``)."""
 
-from fmus import valve
-from fmus.slavebase import PneucosimSlave
+from . import valve
+from .slavebase import PneucosimSlave
 
 
 class ProportionalValve(PneucosimSlave):

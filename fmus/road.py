@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmus.validation import ParameterError, check_fields, param, require
+from .validation import ParameterError, check_fields, param, require
 
 KINDS = ("sine", "bump", "iso8608", "flat")
 #: ISO 8608 class -> geometric mean of G_d(n0) [m^3]

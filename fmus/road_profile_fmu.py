@@ -1,7 +1,7 @@
 """FMU ``RoadProfile``: sine, cosine bump or ISO 8608 random road (``fmus/road.py``)."""
 
-from fmus import road
-from fmus.slavebase import PneucosimSlave
+from . import road
+from .slavebase import PneucosimSlave
 
 
 class RoadProfile(PneucosimSlave):

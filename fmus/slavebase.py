@@ -23,10 +23,14 @@ import dataclasses
 import json
 import math
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
-from pythonfmu.enums import Fmi2Status
+try:  # inside an FMU: the pythonfmu runtime bundled with this very FMU, under its package (see builder.py)
+    from .._pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+    from .._pythonfmu.enums import Fmi2Status
+except ImportError:  # read from an installed pneucosim, outside any FMU
+    from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+    from pythonfmu.enums import Fmi2Status
 
-from fmus.validation import InputError, ParameterError, StateError
+from .validation import InputError, ParameterError, StateError
 
 _KIND = {float: Real, int: Integer, str: String}
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fmus.validation import ParameterError, check_fields, param, require
+from .validation import ParameterError, check_fields, param, require
 
 _SQRT_PI = math.sqrt(math.pi)
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from orchestrator.errors import CosimError
-from orchestrator.master import Algorithm
+from .errors import CosimError
+from .master import Algorithm
 
 
 def _weights(order: int, nodes: tuple[float, float, float], s: float) -> tuple[float, float, float]:

@@ -11,14 +11,14 @@ import os
 import sys
 from pathlib import Path
 
-from fmus.validation import ParameterError
-from orchestrator.errors import CosimError, FmuRefused, ScenarioError
+from ..fmus.validation import ParameterError
+from .errors import CosimError, FmuRefused, ScenarioError
 
 EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 
 
 def _cmd_build(args) -> int:
-    from fmus import builder
+    from ..fmus import builder
 
     out = Path(args.out) if args.out else builder.DEFAULT_OUT
     for path in builder.build(out):
@@ -79,7 +79,7 @@ def _default_out(name: str) -> Path:
 
 
 def _cmd_run(args) -> int:
-    from orchestrator import cosim, report, scenario
+    from . import cosim, report, scenario
 
     sc = scenario.load(args.scenario)
     out = Path(args.out) if args.out else _default_out(sc.name)
@@ -99,7 +99,7 @@ def _cmd_run(args) -> int:
 def _write_metrics(result, out: Path) -> dict:
     import json
 
-    from orchestrator import metrics
+    from . import metrics
 
     m = metrics.compute(result.signals)
     m["complete"] = result.complete
@@ -109,7 +109,7 @@ def _write_metrics(result, out: Path) -> dict:
 
 
 def _cmd_reference(args) -> int:
-    from orchestrator import reference, report, scenario
+    from . import reference, report, scenario
 
     sc = scenario.load(args.scenario)
     out = Path(args.out) if args.out else _default_out(f"{sc.name}-reference")
@@ -118,7 +118,7 @@ def _cmd_reference(args) -> int:
     m = _write_metrics(result, out)
     report.run_report(result, m, out)
     if args.baseline:
-        from orchestrator import baseline
+        from . import baseline
 
         for path in baseline.write(result, m, Path(args.baseline)):
             print(f"wrote baseline {path}")
@@ -158,7 +158,7 @@ def _parse_steps(text):
 
 
 def _cmd_regress(args) -> int:
-    from orchestrator import regress, scenario
+    from . import regress, scenario
 
     sc = scenario.load(args.scenario)
     steps = _parse_steps(args.steps) if args.steps else list(sc.regress_steps)
@@ -200,11 +200,11 @@ def _cmd_regress(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from orchestrator import compare, scenario
+    from . import compare, scenario
 
     sc = scenario.load(args.scenario)
     variants = args.variants.split(",") if args.variants else list(compare.VARIANTS)
-    import controller
+    from .. import controller
 
     bad = [v for v in variants if v not in controller.VARIANTS]
     if bad:
@@ -226,7 +226,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from orchestrator import sweep as sw
+    from . import sweep as sw
 
     sweep = sw.load(args.sweep)
     if args.workers is not None and args.workers < 1:
@@ -251,10 +251,10 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from orchestrator import cosim, scenario
+    from . import cosim, scenario
 
     if scenario.is_sweep_file(args.scenario):
-        from orchestrator import sweep as sw
+        from . import sweep as sw
 
         sweep = sw.load(args.scenario)
         cosim.load_system(scenario.load(sweep.base))
@@ -270,10 +270,16 @@ def _cmd_check(args) -> int:
 
 
 def _cmd_export_ssp(args) -> int:
-    from orchestrator import scenario, ssp_export
+    from . import scenario, ssp_export
 
-    path = ssp_export.export(scenario.load(args.scenario), Path(args.out))
+    path, strings = ssp_export.export(scenario.load(args.scenario), Path(args.out))
     print(f"wrote {path}")
+    if strings:
+        print(
+            f"note: {', '.join(strings)} bound as ssv:String, which OMSimulator 3.0 does not apply "
+            "(fmpy and libcosim do)",
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -378,7 +384,7 @@ def entry() -> None:
     with ``os._exit`` and the command's own exit status.
     """
     code = main()
-    fmi = sys.modules.get("orchestrator.fmi")
+    fmi = sys.modules.get("pneucosim.orchestrator.fmi")
     if fmi is not None and fmi._next_env:
         sys.stdout.flush()
         sys.stderr.flush()

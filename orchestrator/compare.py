@@ -11,8 +11,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from orchestrator import cosim, metrics, report
-from orchestrator.scenario import Scenario
+from . import cosim, metrics, report
+from .scenario import Scenario
 
 VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
 LABELS = {
@@ -76,7 +76,7 @@ def compare(
     The reference separates what the controller does from what the co-simulation's coupling delay (about
     two communication steps around the loop with Jacobi) does to it.
     """
-    from orchestrator import reference
+    from . import reference
 
     results, signals, refs = {}, {}, {}
     for v in variants:
@@ -219,7 +219,7 @@ def render_readme(text: str, result: dict) -> str:
     """``text`` with the scenario's generated comparison block replaced."""
     begin, end = f"<!-- compare:{result['scenario']}:begin -->", f"<!-- compare:{result['scenario']}:end -->"
     if begin not in text or end not in text:
-        from orchestrator.errors import ScenarioError
+        from .errors import ScenarioError
 
         raise ScenarioError("--readme", [f"no {begin} ... {end} block to update"])
     head, rest = text.split(begin, 1)

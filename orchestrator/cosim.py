@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator import models
-from orchestrator.errors import CosimError, ScenarioError
-from orchestrator.fmi import FmuSlave, check_archive
-from orchestrator.master import ALGORITHMS, Recorder, SlaveIO, stepping_loop
-from orchestrator.scenario import Scenario
-from orchestrator.system import SystemDescription, check_against_fmus, read_system
+from . import models
+from .errors import CosimError, ScenarioError
+from .fmi import FmuSlave, check_archive
+from .master import ALGORITHMS, Recorder, SlaveIO, stepping_loop
+from .scenario import Scenario
+from .system import SystemDescription, check_against_fmus, read_system
 
 
 @dataclass
@@ -99,7 +99,7 @@ def events(signals: dict, error: str | None) -> list[dict]:
 
 def prepare_fmus(system: SystemDescription) -> list[Path]:
     """Build pneucosim's own FMUs if the system uses them and they are missing or stale."""
-    from fmus import builder
+    from ..fmus import builder
 
     if any(c.source.parent == builder.DEFAULT_OUT.resolve() for c in system.components):
         return builder.ensure_built()[1]
@@ -294,7 +294,7 @@ def simulate(
     recorder = None
     complete, error, steps_done = False, None, 0
     try:
-        from orchestrator.master import EXTRAPOLATION
+        from .master import EXTRAPOLATION
 
         for io in cosim.io:
             io.rate = scenario.rates.get(io.name, 1)
@@ -305,7 +305,7 @@ def simulate(
                 ]
             )
         if scenario.algorithm == "adaptive":
-            from orchestrator.adaptive import AdaptiveJacobi
+            from .adaptive import AdaptiveJacobi
 
             algorithm = AdaptiveJacobi(
                 cosim.io, scenario.start_time, scenario.stop_time, scenario.adaptive, h0=scenario.step
@@ -324,6 +324,7 @@ def simulate(
             every,
             n_rows,
         )
+        algorithm.time_grid = scenario.time_grid
         if scenario.exchange == "connection-order":
             by = {io.name: io for io in cosim.io}
             plan = {}

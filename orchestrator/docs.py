@@ -1,5 +1,5 @@
 """Generated parts of the README: each FMU's inputs, outputs and parameters, read from the built FMUs'
-model descriptions (so the documentation is the interface). ``python -m orchestrator.docs README.md``
+model descriptions (so the documentation is the interface). ``python -m pneucosim.orchestrator.docs README.md``
 rewrites every ``<!-- fmu:<Model>:begin -->`` ... ``<!-- fmu:<Model>:end -->`` block; a test checks they
 are current."""
 
@@ -51,7 +51,7 @@ def update(readme: Path, fmu_dir: Path) -> bool:
 
 
 if __name__ == "__main__":
-    from fmus import builder
+    from ..fmus import builder
 
     fmus, _ = builder.ensure_built()
     print(

@@ -30,7 +30,7 @@ from fmpy.fmi2 import (
     fmi2FMUstate,
 )
 
-from orchestrator.errors import CosimError, FmuRefused
+from .errors import CosimError, FmuRefused
 
 
 class StepTimeout(TimeoutError):

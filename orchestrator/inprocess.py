@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
-import controller as ctl
-from fmus import plant, valve
-from orchestrator.reference import build
-from orchestrator.scenario import Scenario
+from .. import controller as ctl
+from ..fmus import plant, valve
+from .reference import build
+from .scenario import Scenario
 
 
 def run(scenario: Scenario) -> dict:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from orchestrator.errors import CosimError
+from .errors import CosimError
 
 #: extrapolation name -> polynomial order through the last 1, 2 or 3 communication points
 EXTRAPOLATION = {"zoh": 0, "linear": 1, "quadratic": 2}
@@ -108,9 +108,14 @@ class Algorithm:
         self.history = None  #: (H1, H2, available points) when some input extrapolates
         #: "connection-order" exchange: [(destination, [its sources])] in the order of the connections
         self.exchange_plan = None
+        #: "nanoseconds": t_n = (t0_ns + n*h_ns)/1e9, each step t_{n+1} - t_n (libcosim); "products":
+        #: t_n = t0 + n*h, each step h (fmpy's simulate_fmu and both container FMUs count time so)
+        self.time_grid = "nanoseconds"
 
     def time(self, n: int) -> float:
         """``t_n`` [s] from the integer step count."""
+        if self.time_grid == "products":
+            return self.t0 + n * self.h
         return (self.t0_ns + n * self.h_ns) / 1e9
 
     def initial_exchange(self, sweeps: int | None = None, *, settle: bool = True):
@@ -133,7 +138,7 @@ class Algorithm:
         t = self.time(n)
         # the step as the difference of the two time points, so that the FMU's t + h lands exactly on
         # t_{n+1} (libcosim passes the same)
-        self._step_impl(n, t, self.time(n + 1) - t)
+        self._step_impl(n, t, self.h if self.time_grid == "products" else self.time(n + 1) - t)
 
     def _step_impl(self, n: int, t: float, h: float):
         raise NotImplementedError

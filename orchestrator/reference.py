@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-import controller as ctl
-from controller import core
-from fmus import plant, road, valve
-from orchestrator.cosim import RunResult, load_system, versions
-from orchestrator.errors import ScenarioError
-from orchestrator.scenario import Scenario
+from .. import controller as ctl
+from ..controller import core
+from ..fmus import plant, road, valve
+from .cosim import RunResult, load_system, versions
+from .errors import ScenarioError
+from .scenario import Scenario
 
 ROLES = {
     "PneumaticQuarterCar": "plant",

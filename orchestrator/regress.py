@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator import cosim, reference
-from orchestrator.scenario import Scenario
+from . import cosim, reference
+from .scenario import Scenario
 
 VARIABLES = ("plant.z_s", "plant.zddot_s", "plant.P", "controller.u")
 

@@ -7,6 +7,7 @@
     [experiment]   start_time = 0.0, stop_time = 10.0
     [master]       algorithm = "jacobi" | "gauss-seidel", step = 1e-3 [s], step_timeout = 0 [s wall, 0 = none],
                    initial_exchange = "iterate" | "single-pass", exchange = "simultaneous" | "connection-order",
+                   time = "nanoseconds" | "products" (t_n = t0 + n*h, each step h: as fmpy and containers count),
                    extrapolation = "zoh" | "linear" | "quadratic", extrapolate = {...}, rates = {...},
                    adaptive = {rtol, atol, h_min, h_max, safety} (algorithm = "adaptive")
     [output]       interval = 1e-3 [s], variables = ["plant.z_s", ...]
@@ -28,13 +29,14 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from orchestrator.errors import ScenarioError
+from .errors import ScenarioError
 
 ALGORITHMS = ("jacobi", "gauss-seidel", "adaptive")
 EXTRAPOLATIONS = ("zoh", "linear", "quadratic")
 ADAPTIVE_KEYS = {"rtol": 1e-3, "atol": 1e-6, "h_min": 1e-5, "h_max": 4e-3, "safety": 0.9}
 INITIAL_EXCHANGE = ("iterate", "single-pass")
 EXCHANGES = ("simultaneous", "connection-order")
+TIME_GRIDS = ("nanoseconds", "products")
 DEFAULT_RECORD = (
     "road.z_r",
     "plant.z_s",
@@ -80,6 +82,7 @@ class Scenario:
     algorithm: str = "jacobi"
     initial_exchange: str = "iterate"  #: "iterate" until feedthrough settles, or one "single-pass"
     exchange: str = "simultaneous"  #: Jacobi: all outputs read, then all inputs set; or "connection-order"
+    time_grid: str = "nanoseconds"  #: t_n from integer nanoseconds, or "products" t0 + n*h (as fmpy counts)
     extrapolation: str = "zoh"  #: inputs from the last 1, 2 or 3 communication points: zoh, linear, quadratic
     extrapolate: dict = field(
         default_factory=dict
@@ -112,6 +115,8 @@ _KEYS = {
         "step",
         "step_timeout",
         "initial_exchange",
+        "exchange",
+        "time",
         "extrapolation",
         "extrapolate",
         "rates",
@@ -235,6 +240,7 @@ def from_dict(data: dict, path: Path) -> Scenario:
         ("algorithm", ALGORITHMS),
         ("initial_exchange", INITIAL_EXCHANGE),
         ("exchange", EXCHANGES),
+        ("time", TIME_GRIDS),
         ("extrapolation", EXTRAPOLATIONS),
     ):
         if key in master:
@@ -242,7 +248,7 @@ def from_dict(data: dict, path: Path) -> Scenario:
             if not isinstance(v, str) or v not in allowed:
                 problems.append(f"master.{key} = {v!r}: must be one of {', '.join(allowed)}")
             else:
-                kw[key] = v
+                kw["time_grid" if key == "time" else key] = v
     ext = master.get("extrapolate", {})
     if not isinstance(ext, dict):
         problems.append(f'master.extrapolate = {ext!r}: must be a table of "component.input" = extrapolation')
@@ -300,6 +306,10 @@ def from_dict(data: dict, path: Path) -> Scenario:
     ):
         problems.append(
             "master.exchange = 'connection-order': only for single-rate \"jacobi\" with zero-order hold"
+        )
+    if kw.get("time_grid") == "products" and (alg == "adaptive" or kw.get("rates")):
+        problems.append(
+            'master.time = \'products\': only for a fixed single-rate step ("jacobi", "gauss-seidel")'
         )
     if alg == "adaptive" and kw.get("rates"):
         problems.append("master.algorithm = 'adaptive': multi-rate is not combined with the adaptive step")

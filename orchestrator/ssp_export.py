@@ -1,9 +1,14 @@
 """``pneucosim export-ssp``: a standard SSP archive of a scenario's system.
 
 The archive holds ``SystemStructure.ssd`` and the FMUs under ``resources/``; every effective parameter is an
-inline binding (``ssd:ParameterValues/ssv:ParameterSet``), and the default experiment carries start, stop
-and libcosim's fixed-step annotation (``osp:FixedStepAlgorithm baseStepSize``), so that both
-``fmpy.ssp.ssd.read_ssd(validate=True)`` and ``libcosim``'s ``CosimExecution.from_ssp_file`` read it.
+inline binding (``ssd:ParameterValues/ssv:ParameterSet``), the default experiment carries start, stop and
+libcosim's fixed-step annotation (``osp:FixedStepAlgorithm baseStepSize``) and the system OMSimulator's
+(``oms:FixedStepMaster``), so that ``fmpy.ssp.ssd.read_ssd(validate=True)``, libcosim's
+``CosimExecution.from_ssp_file`` and OMSimulator read it.
+
+OMSimulator (3.0) has no ``ssv:String`` bindings: it drops them with an error and runs on. A string parameter
+equal to the FMU's own start value is therefore left out (that changes nothing in any tool); any other is
+written, and ``export`` names it, so the command can warn that OMSimulator would not apply it.
 """
 
 from __future__ import annotations
@@ -11,18 +16,35 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
-from orchestrator.cosim import load_system
-from orchestrator.scenario import Scenario
-from orchestrator.system import write_ssd
+from .cosim import load_system
+from .scenario import Scenario
+from .system import write_ssd
 
 
-def export(scenario: Scenario, path: Path) -> Path:
+def _bindings(params: dict, mds: dict) -> tuple[dict, list[str]]:
+    """``params`` less the strings that equal the FMU's start value, and the names of the strings kept."""
+    kept, strings = {}, []
+    for comp, values in params.items():
+        start = {v.name: v.start for v in mds[comp].modelVariables}
+        kept[comp] = {}
+        for name, value in values.items():
+            if isinstance(value, str):
+                if value == start.get(name):
+                    continue
+                strings.append(f"{comp}.{name}")
+            kept[comp][name] = value
+    return kept, strings
+
+
+def export(scenario: Scenario, path: Path) -> tuple[Path, list[str]]:
+    """Write the archive; return its path and the string parameters bound in it (``comp.name``)."""
     system, mds, params = load_system(scenario)
+    bindings, strings = _bindings(params, mds)
     sources = {c.name: f"resources/{c.source.name}" for c in system.components}
     ssd = write_ssd(
         system,
         sources=sources,
-        parameters=params,
+        parameters=bindings,
         start=scenario.start_time,
         stop=scenario.stop_time,
         step=scenario.step,
@@ -33,4 +55,4 @@ def export(scenario: Scenario, path: Path) -> Path:
         zf.writestr("SystemStructure.ssd", ssd)
         for c in system.components:
             zf.write(c.source, sources[c.name])
-    return path
+    return path, strings

@@ -42,7 +42,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from orchestrator.errors import ScenarioError
+from .errors import ScenarioError
 
 MODES = ("grid", "monte-carlo", "both")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
@@ -137,7 +137,7 @@ def load(path) -> Sweep:
         isinstance(stop, bool) or not isinstance(stop, (int, float)) or not math.isfinite(stop) or stop <= 0
     ):
         problems.append(f"stop_time = {stop!r}: must be a finite number > 0 [s]")
-    from orchestrator import metrics as _m
+    from . import metrics as _m
 
     known = _m.NAMES
     mets = data.get("metrics", ["rms_acceleration", "max_abs_rsd", "max_rtf", "rms_command"])
@@ -263,7 +263,7 @@ def load(path) -> Sweep:
 # ---- the payload that travels to the workers --------------------------------------------------------------
 def payload(sweep: Sweep) -> dict:
     """The base scenario and its system, with the FMU files as bytes, self-contained for any worker."""
-    from orchestrator import cosim, scenario
+    from . import cosim, scenario
 
     base = scenario.load(sweep.base)
     system, mds, params = cosim.load_system(base)  # builds our FMUs if needed; checks everything once
@@ -309,7 +309,7 @@ def run_case(p: dict, case: dict, axes: list, metric_names: list, stop_time) -> 
     t0 = time.perf_counter()
     row = {"case": case["case"], **case["values"], "status": "failed", "error": ""}
     try:
-        from orchestrator import cosim, metrics, scenario
+        from . import cosim, metrics, scenario
 
         sc = scenario.load(_materialise(p))
         params = {k: dict(v) for k, v in sc.parameters.items()}

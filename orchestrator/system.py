@@ -17,7 +17,7 @@ from xml.etree import ElementTree as ET
 
 from fmpy.ssp.ssd import System, read_ssd
 
-from orchestrator.errors import ScenarioError
+from .errors import ScenarioError
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -262,11 +262,33 @@ def algebraic_loop(system: SystemDescription, model_descriptions: dict) -> list[
     return None
 
 
+#: OMSimulator's vendor namespace (its own SSDs declare it so); it reads the prefixes literally
+OMS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
+
+
+def _omsimulator_master(system_element, step: float, q) -> None:
+    """OMSimulator's fixed-step master annotation: it runs an SSD only with one, as the first annotation of
+    the system (its ``oms-ma`` master; tools that do not know it skip it)."""
+    ET.register_namespace("oms", OMS)
+    ann = ET.SubElement(
+        ET.SubElement(system_element, q("ssd", "Annotations")),
+        q("ssc", "Annotation"),
+        {"type": "org.openmodelica"},
+    )
+    info = ET.SubElement(ET.SubElement(ann, f"{{{OMS}}}Annotations"), f"{{{OMS}}}SimulationInformation")
+    ET.SubElement(
+        info,
+        f"{{{OMS}}}FixedStepMaster",
+        {"description": "oms-ma", "stepSize": repr(step), "relativeTolerance": "1e-4"},
+    )
+
+
 def write_ssd(
     system: SystemDescription, *, sources: dict, parameters: dict, start: float, stop: float, step: float
 ) -> bytes:
     """Serialise ``system`` as an SSD: ``sources`` maps component -> source URI, ``parameters`` component ->
-    {name: value} written as inline bindings; a default experiment and libcosim's fixed-step annotation."""
+    {name: value} written as inline bindings; a default experiment with libcosim's fixed-step annotation and
+    the system with OMSimulator's."""
     ET.register_namespace("ssd", NS["ssd"])
     ET.register_namespace("ssc", NS["ssc"])
     ET.register_namespace("ssv", NS["ssv"])
@@ -307,6 +329,7 @@ def write_ssd(
                 else:
                     ET.SubElement(p, q("ssv", "Real"), {"value": repr(float(value))})
     conns = ET.SubElement(sysel, q("ssd", "Connections"))
+    _omsimulator_master(sysel, step, q)
     for conn in system.connections:
         ET.SubElement(
             conns,

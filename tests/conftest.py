@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import pytest
 from hypothesis import settings
-
-from fmus import builder
+from pneucosim.fmus import builder
 
 # Every property test draws the same cases on every run and machine: derandomized, no example database
 # (a database would replay cases found by earlier runs, so a clean clone and a used checkout would differ).
@@ -24,7 +23,7 @@ def fmu_dir(tmp_path_factory):
 @pytest.fixture(autouse=True)
 def no_fmu_instance_left_behind():
     """Every test must leave no FMU instance alive (the master frees them on every path)."""
-    from orchestrator.fmi import FmuSlave
+    from pneucosim.orchestrator.fmi import FmuSlave
 
     yield
     leaked = [s.name for s in FmuSlave.live]
@@ -46,7 +45,7 @@ def pytest_unconfigure(config):
     import os
     import sys
 
-    if "code" in _status and sys.modules.get("orchestrator.fmi") is not None:
+    if "code" in _status and sys.modules.get("pneucosim.orchestrator.fmi") is not None:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_status["code"])

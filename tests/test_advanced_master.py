@@ -6,9 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from orchestrator import cosim, reference, scenario
-from orchestrator.cli import main
+from pneucosim.orchestrator import cosim, reference, scenario
+from pneucosim.orchestrator.cli import main
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent

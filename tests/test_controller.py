@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from pneucosim import controller as ctl
+from pneucosim.controller import baselines, command_filter, fuzzy, observer, ppf
+from pneucosim.fmus.integrators import rk4
+from pneucosim.fmus.validation import ParameterError
 
-import controller as ctl
-from controller import baselines, command_filter, fuzzy, observer, ppf
-from fmus.integrators import rk4
-from fmus.validation import ParameterError
 from tests import closed_loop
 
 G = ctl.ControllerGains()

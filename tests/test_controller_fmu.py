@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
+from pneucosim import controller as ctl
+from pneucosim.orchestrator.fmi import FmuSlave
 
-import controller as ctl
-from orchestrator.fmi import FmuSlave
 from tests import closed_loop
 
 pytestmark = pytest.mark.integration

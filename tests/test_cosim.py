@@ -1,4 +1,4 @@
-"""The paper loop co-simulated end to end: the run command's files, agreement with libcosim, orderings,
+"""The paper loop co-simulated end to end: the run command's files, orderings,
 determinism, failure handling, and that every FMU instance is freed."""
 
 from __future__ import annotations
@@ -11,10 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-
-from orchestrator import cosim, peers, scenario
-from orchestrator.cli import main
-from orchestrator.fmi import FmuSlave
+from pneucosim.orchestrator import cosim, scenario
+from pneucosim.orchestrator.cli import main
+from pneucosim.orchestrator.fmi import FmuSlave
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -54,17 +53,6 @@ def test_run_command_writes_results_metrics_metadata_and_report(tmp_path):
     assert meta["run"]["complete"] and meta["master"]["algorithm"] == "jacobi" and meta["versions"]["fmpy"]
     assert "![voltage](voltage.png)" in (out / "report.md").read_text()
     assert FmuSlave.live == []
-
-
-def test_agrees_with_libcosim_over_10s():
-    sc = scenario.load(PAPER)
-    system, mds, params = cosim.load_system(sc)
-    ours = cosim.simulate(sc).signals
-    theirs = peers.run_libcosim(sc, system, params, mds)
-    for name in sc.record:
-        scale = max(np.max(np.abs(theirs[name])), 1e-300)
-        # measured: bit-identical (both count time in integer nanoseconds and pass h = t_{n+1} - t_n)
-        np.testing.assert_allclose(ours[name], theirs[name], rtol=0, atol=1e-9 * scale, err_msg=name)
 
 
 def test_gauss_seidel_differs_from_jacobi_and_converges_to_the_same_limit():
@@ -113,7 +101,7 @@ variant = "passive"
     )
     out = tmp_path / "out"
     proc = subprocess.run(
-        [sys.executable, "-m", "orchestrator.cli", "run", str(sc), "--out", str(out), "--quiet"],
+        [sys.executable, "-m", "pneucosim.orchestrator.cli", "run", str(sc), "--out", str(out), "--quiet"],
         capture_output=True,
         text=True,
         cwd=tmp_path,
@@ -168,7 +156,7 @@ def test_bad_scenarios_exit_2_with_every_problem(tmp_path, capsys, text, fragmen
 def test_in_process_pure_models_reproduce_the_cosimulation_bit_for_bit():
     """The FMU wrappers add nothing: the same pure functions stepped in the master's Jacobi order, without
     FMI, give the co-simulation's numbers exactly (also the yardstick of benchmarks/bench_master.py)."""
-    from orchestrator import inprocess
+    from pneucosim.orchestrator import inprocess
 
     sc = scenario.load(PAPER).with_changes(stop_time=1.0)
     ours = cosim.simulate(sc).signals
@@ -183,7 +171,7 @@ def test_ctrl_c_stops_at_a_communication_point_and_keeps_results(tmp_path):
 
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "orchestrator.cli", "run", str(PAPER), "--out", str(out), "--quiet"],
+        [sys.executable, "-m", "pneucosim.orchestrator.cli", "run", str(PAPER), "--out", str(out), "--quiet"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

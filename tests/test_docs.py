@@ -5,8 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
-from orchestrator import compare, docs, scenario
+from pneucosim.orchestrator import compare, docs, scenario
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -15,7 +14,7 @@ README = ROOT / "README.md"
 
 def test_readme_fmu_tables_match_the_fmus(fmu_dir):
     text = README.read_text()
-    assert docs.render(text, fmu_dir) == text, "run: python -m orchestrator.docs README.md"
+    assert docs.render(text, fmu_dir) == text, "run: python -m pneucosim.orchestrator.docs README.md"
 
 
 def test_compare_writes_five_variants_and_the_readme_table_is_current(tmp_path):

@@ -14,8 +14,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from orchestrator.cli import main
+from pneucosim.orchestrator.cli import main
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent

@@ -13,22 +13,63 @@ PURE = sorted(
     [
         p
         for p in (ROOT / "fmus").glob("*.py")
-        if not p.name.endswith("_fmu.py") and p.name not in ("slavebase.py", "builder.py")
+        if not p.name.endswith("_fmu.py") and p.name not in ("slavebase.py", "builder.py", "documentation.py")
     ]
     + list((ROOT / "controller").glob("*.py"))
 )
 FMI_PACKAGES = {"pythonfmu", "fmpy", "libcosimpy", "ctypes"}
 
 
-def _imports(path: Path) -> set[str]:
+def _qualified(path: Path) -> list[str]:
+    """The installed module name of a file of the package: ``fmus/plant.py`` -> ``pneucosim.fmus.plant``."""
+    parts = ["pneucosim", *path.relative_to(ROOT).with_suffix("").parts]
+    return parts[:-1] if parts[-1] == "__init__" else parts
+
+
+def _imports(path: Path, *, depth: int = 1) -> set[str]:
+    """What ``path`` imports, relative imports resolved; names inside pneucosim are given to ``depth`` levels
+    below ``pneucosim`` (``fmus``, ``controller``...), others as their top-level name."""
     tree = ast.parse(path.read_text())
+    here = _qualified(path)
+    package = here if path.name == "__init__.py" else here[:-1]
     names = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            names.update(a.name.split(".")[0] for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            names.add(node.module.split(".")[0])
+            found = [a.name.split(".") for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = (package[: len(package) - node.level + 1] if node.level else []) + (
+                node.module.split(".") if node.module else []
+            )
+            found = [base + [a.name] for a in node.names] if not node.module else [base]
+        else:
+            continue
+        for name in found:
+            names.add(".".join(name[1 : 1 + depth]) if name[0] == "pneucosim" and len(name) > 1 else name[0])
     return names
+
+
+PACKAGE = sorted(p for d in ("fmus", "controller", "orchestrator") for p in (ROOT / d).rglob("*.py"))
+
+
+@pytest.mark.parametrize("path", PACKAGE, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_package_imports_itself_relatively(path):
+    """Inside the package every import of its own modules is relative: an FMU ships them under a package
+    name of its own (``fmus/builder.py``), where ``pneucosim``, ``fmus`` or ``controller`` do not exist."""
+    tree = ast.parse(path.read_text())
+    absolute = [
+        a.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import)
+        for a in node.names
+        if a.name.split(".")[0] in ("pneucosim", "fmus", "controller", "orchestrator")
+    ] + [
+        node.module
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom)
+        and not node.level
+        and node.module.split(".")[0] in ("pneucosim", "fmus", "controller", "orchestrator")
+    ]
+    assert not absolute, absolute
 
 
 @pytest.mark.parametrize("path", PURE, ids=lambda p: p.relative_to(ROOT).as_posix())

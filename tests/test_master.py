@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from orchestrator.errors import CosimError
-from orchestrator.master import GaussSeidel, Jacobi, Recorder, SlaveIO, stepping_loop
+from pneucosim.orchestrator.errors import CosimError
+from pneucosim.orchestrator.master import GaussSeidel, Jacobi, Recorder, SlaveIO, stepping_loop
 
 
 class MockSlave:

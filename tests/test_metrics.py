@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from orchestrator import metrics
+from pneucosim.orchestrator import metrics
 
 # ISO 2631-1:1997 Table 3, W_k weighting factors x 1000 at one-third-octave centre frequencies
 WK_TABLE = {

@@ -7,9 +7,8 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-
-from fmus import plant, valve
-from fmus.validation import ParameterError, StateError
+from pneucosim.fmus import plant, valve
+from pneucosim.fmus.validation import ParameterError, StateError
 
 H = 1e-3
 

@@ -7,9 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from orchestrator import baseline, reference, regress, scenario
-from orchestrator.cli import main
+from pneucosim.orchestrator import baseline, reference, regress, scenario
+from pneucosim.orchestrator.cli import main
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -107,7 +106,7 @@ def test_regress_command_table_plot_and_threshold_exit(tmp_path, capsys):
 def test_committed_baseline_still_holds():
     """The paper scenario's reference (10 s) against tests/data. Stated tolerance: 1e-7 m, 1e-4 m/s^2, 0.1 Pa,
     1e-2 V on the 10 ms samples and 1e-6 relative on the metrics. Refresh on purpose with `make baseline`."""
-    from orchestrator import metrics
+    from pneucosim.orchestrator import metrics
 
     sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
     result = reference.simulate(sc)

@@ -13,12 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-
-from fmus.builder import build_script
-from orchestrator import cosim, scenario
-from orchestrator.cli import main
-from orchestrator.errors import FmuRefused
-from orchestrator.fmi import FmuSlave, check_archive
+from pneucosim.fmus.builder import build_script
+from pneucosim.orchestrator import cosim, scenario
+from pneucosim.orchestrator.cli import main
+from pneucosim.orchestrator.errors import FmuRefused
+from pneucosim.orchestrator.fmi import FmuSlave, check_archive
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -87,7 +86,7 @@ def test_injected_fault_stops_the_run_names_it_and_keeps_results(tmp_path, fault
     sc = _scenario(tmp_path, fault_fmus["FaultInjector"], mode, timeout=0.5 if mode == "hang" else 0.0)
     out = tmp_path / "out"
     proc = subprocess.run(
-        [sys.executable, "-m", "orchestrator.cli", "run", str(sc), "--out", str(out), "--quiet"],
+        [sys.executable, "-m", "pneucosim.orchestrator.cli", "run", str(sc), "--out", str(out), "--quiet"],
         capture_output=True,
         text=True,
         timeout=120,

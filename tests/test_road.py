@@ -6,10 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from pneucosim.fmus import road
+from pneucosim.fmus.validation import ParameterError
 from scipy.signal import welch
-
-from fmus import road
-from fmus.validation import ParameterError
 
 
 def test_sine_is_the_papers():

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from pneucosim.orchestrator import sweep as sw
+from pneucosim.orchestrator.cli import main
 
-from orchestrator import sweep as sw
-from orchestrator.cli import main
 from tests.test_fuzz import CASES, _check, to_toml
 
 pytestmark = pytest.mark.integration

@@ -1,6 +1,6 @@
-"""The FMUs in tool chains nobody here wrote: an SSP archive run by libcosim, a container FMU made by
-fmu-manipulation-toolbox (Jacobi and Gauss-Seidel), the controller FMU driven alone by a recorded CSV in
-fmpy.simulate_fmu, and a C host that loads the controller through the FMI 2.0 C API."""
+"""The FMUs in tool chains nobody here wrote, beyond those run in clean Python hosts (``test_clean_host.py``):
+the exported SSP read by fmpy's schema-validating reader, and a C host that loads the controller through the
+FMI 2.0 C API with nothing but the CPython runtime (no site-packages, no checkout)."""
 
 from __future__ import annotations
 
@@ -14,11 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import extract, read_model_description
 from fmpy.ssp.ssd import read_ssd
-
-from orchestrator import cosim, peers, scenario
-from orchestrator.cli import main
+from pneucosim.orchestrator.cli import main
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,7 +31,7 @@ def _close(ours, theirs, names, rel=1e-9):
         )
 
 
-def test_export_ssp_is_standard_and_libcosim_runs_it(tmp_path):
+def test_export_ssp_is_standard_and_carries_every_tool_s_master(tmp_path):
     ssp = tmp_path / "paper.ssp"
     assert main(["export-ssp", str(PAPER), "--out", str(ssp)]) == 0
     ssd = read_ssd(str(ssp), validate=True)
@@ -42,80 +40,22 @@ def test_export_ssp_is_standard_and_libcosim_runs_it(tmp_path):
         assert {"resources/PneumaticQuarterCar.fmu", "resources/AdaptiveFuzzyController.fmu"} <= set(
             zf.namelist()
         )
-    sc = scenario.load(PAPER)
-    system, mds, params = cosim.load_system(sc)
-    theirs = peers.run_libcosim_ssp(ssp, sc, mds)
-    ours = cosim.simulate(sc).signals
-    _close(ours, theirs, sc.record)
+        text = zf.read("SystemStructure.ssd").decode()
+    # libcosim's step size, OMSimulator's master (first annotation of the system), and no ssv:String binding:
+    # the paper scenario's strings are the FMUs' defaults, and OMSimulator would drop them
+    assert 'osp:FixedStepAlgorithm baseStepSize="0.001"' in text
+    system_annotations = text.split("</ssd:Connections>")[1].split("</ssd:System>")[0]
+    assert system_annotations.split("<ssc:Annotation ")[1].startswith('type="org.openmodelica"')
+    assert 'oms:FixedStepMaster description="oms-ma" stepSize="0.001"' in system_annotations
+    assert "ssv:String" not in text
 
 
-CONTAINER_RECORD = ["plant.z_s", "plant.zddot_s", "plant.P", "controller.u", "valve.mdot", "plant.RTF"]
-
-
-def _container_agrees(sc, make_container):
-    """Run the container FMU ``make_container(system, mds)`` builds under fmpy.simulate_fmu and compare it with
-    the master on the same scenario."""
-    system, mds, params = cosim.load_system(sc)
-    fmu = make_container(system, mds)
-    theirs = simulate_fmu(
-        str(fmu), stop_time=sc.stop_time, step_size=sc.step, output_interval=sc.step, output=CONTAINER_RECORD
-    )
-    ours = cosim.simulate(sc).signals
-    assert len(theirs) == len(ours["time"])
-    _close(ours, theirs, CONTAINER_RECORD)
-
-
-@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
-def test_toolbox_container_agrees_with_the_master(tmp_path, algorithm):
-    sc = scenario.load(PAPER).with_changes(stop_time=2.0, algorithm=algorithm)
-    _container_agrees(
-        sc,
-        lambda system, mds: peers.toolbox_container(
-            system,
-            CONTAINER_RECORD,
-            sc.step,
-            tmp_path / "container.fmu",
-            sequential=algorithm == "gauss-seidel",
-        ),
-    )
-
-
-def test_fmpy_container_agrees_with_the_master_in_its_exchange_order(tmp_path):
-    """fmpy's Rust container steps every FMU (Jacobi), then passes connections one by one in their order, so a
-    feedthrough output already sees the inputs set before it; before the first step it passes them once.
-    The master does the same with exchange = "connection-order" and initial_exchange = "single-pass"."""
-    sc = scenario.load(PAPER).with_changes(
-        stop_time=2.0, initial_exchange="single-pass", exchange="connection-order"
-    )
-    _container_agrees(
-        sc,
-        lambda system, mds: peers.fmpy_container(
-            system, mds, CONTAINER_RECORD, sc.step, tmp_path / "container.fmu"
-        ),
-    )
-
-
-def test_controller_alone_from_recorded_csv_reproduces_the_closed_loop_command(tmp_path):
-    sc = scenario.load(PAPER).with_changes(stop_time=2.0)
-    run = cosim.simulate(sc, out_dir=tmp_path / "loop").signals
-    csv = tmp_path / "measurement.csv"
-    with open(csv, "w") as f:
-        f.write('"time","z_s"\n')
-        for t, z in zip(run["time"], run["plant.z_s"]):
-            f.write(f"{float(t)!r},{float(z)!r}\n")
-    from fmpy.util import read_csv
-
-    result = simulate_fmu(
-        str(ROOT / "fmus" / "build" / "AdaptiveFuzzyController.fmu"),
-        stop_time=sc.stop_time,
-        step_size=sc.step,
-        output_interval=sc.step,
-        input=read_csv(csv),
-        output=["u"],
-    )
-    np.testing.assert_allclose(
-        result["u"], run["controller.u"], rtol=0, atol=1e-9 * np.max(np.abs(run["controller.u"]))
-    )
+def test_export_ssp_binds_a_non_default_string_and_says_omsimulator_drops_it(tmp_path, capsys):
+    ssp = tmp_path / "bump.ssp"
+    assert main(["export-ssp", str(ROOT / "scenarios" / "bump-20kmh.toml"), "--out", str(ssp)]) == 0
+    err = capsys.readouterr().err
+    assert "road.kind" in err and "bound as ssv:String, which OMSimulator" in err
+    read_ssd(str(ssp), validate=True)
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
@@ -130,10 +70,15 @@ def test_c_host_steps_the_controller_through_the_fmi_c_api(tmp_path):
     unzip = Path(extract(str(fmu), str(tmp_path / "fmu")))
     lib = unzip / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
-    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    # the base interpreter, not the project's venv: no pneucosim, no checkout; and a numpy that cannot be
+    # imported, first on the path: the controller FMU needs nothing but the standard library
+    blocker = tmp_path / "blocker" / "numpy"
+    blocker.mkdir(parents=True)
+    (blocker / "__init__.py").write_text("raise ImportError('the controller FMU must not import numpy')\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON") and k != "VIRTUAL_ENV"}
     env["LD_PRELOAD"] = str(libpython)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p.endswith("site-packages") or p == str(ROOT))
     env["PYTHONHOME"] = sys.base_prefix
+    env["PYTHONPATH"] = str(blocker.parent)
     h, n = 1e-3, 500
     z = [float(0.05 * np.exp(-k * h) * np.cos(7 * k * h)) for k in range(n)]
     proc = subprocess.run(
@@ -146,7 +91,7 @@ def test_c_host_steps_the_controller_through_the_fmi_c_api(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     u_host = np.array([float(v) for v in proc.stdout.split()])
-    import controller as ctl
+    from pneucosim import controller as ctl
 
     g = ctl.ControllerGains()
     s = ctl.init(g, (z[0], 0, 0, 0, 0), 0.0)

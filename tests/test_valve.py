@@ -6,9 +6,8 @@ import math
 
 import pytest
 from numpy.testing import assert_allclose
-
-from fmus import valve
-from fmus.validation import ParameterError
+from pneucosim.fmus import valve
+from pneucosim.fmus.validation import ParameterError
 
 P = valve.ValveParams()
 
