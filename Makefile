@@ -21,9 +21,9 @@ build: $(STAMP)
 	$(BIN)/pneucosim build
 
 demo: build
-	$(BIN)/pneucosim run scenarios/paper-sine.toml --out runs/demo
-	$(BIN)/pneucosim compare scenarios/paper-sine.toml --out runs/demo --quiet
-	@echo "report: runs/demo/report.md (the paper scenario; its last section compares the five controllers)"
+	$(BIN)/pneucosim run scenarios/paper-sine.toml --out runs/demo/paper-sine --overwrite
+	$(BIN)/pneucosim compare scenarios/paper-sine.toml --out runs/demo/comparison --overwrite --quiet
+	@echo "report: runs/demo/paper-sine/report.md; the five controllers compared: runs/demo/comparison/comparison.md"
 
 test: $(STAMP)
 	$(BIN)/ruff check fmus controller orchestrator tests benchmarks

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ..fmus.validation import ParameterError
 from .errors import CosimError, FmuRefused, ScenarioError
+from .runfolder import Interrupted, RunFolder, StopFlag, check_writable
 
 EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 
@@ -21,6 +22,7 @@ def _cmd_build(args) -> int:
     from ..fmus import builder
 
     out = Path(args.out) if args.out else builder.DEFAULT_OUT
+    check_writable(out, "--out", folder=True)
     for path in builder.build(out):
         print(f"wrote {path}")
     return 0
@@ -42,36 +44,6 @@ class Progress:
             sys.stderr.flush()
 
 
-class StopFlag:
-    """Ctrl-C asks the master to stop at the next communication point (a second Ctrl-C aborts)."""
-
-    def __init__(self):
-        self.requested = False
-
-    def __enter__(self):
-        import signal
-
-        def handler(signum, frame):
-            if self.requested:
-                raise KeyboardInterrupt
-            self.requested = True
-
-        try:
-            self._old = signal.signal(signal.SIGINT, handler)
-        except ValueError:  # not the main thread
-            self._old = None
-        return self
-
-    def __exit__(self, *exc):
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-
-    def __call__(self) -> bool:
-        return self.requested
-
-
 def _default_out(name: str) -> Path:
     import time
 
@@ -82,18 +54,20 @@ def _cmd_run(args) -> int:
     from . import cosim, report, scenario
 
     sc = scenario.load(args.scenario)
+    cosim.load_system(sc)  # every problem of the system and its FMUs before the folder is touched
     out = Path(args.out) if args.out else _default_out(sc.name)
-    with StopFlag() as stop:
+    with RunFolder(out, "run", overwrite=args.overwrite), StopFlag() as stop:
         result = cosim.simulate(sc, out_dir=out, stop=stop, progress=Progress(sc.name, not args.quiet))
-    m = _write_metrics(result, out)
-    rep = report.run_report(result, m, out)
+        m = _write_metrics(result, out)
+        rep = report.run_report(result, m, out)
     if not args.quiet:
         print(f"wrote {out / 'results.csv'}, {out / 'metrics.json'}, {out / 'metadata.json'}, {rep}")
     if not result.complete:
         print(f"pneucosim: run incomplete: {result.error}", file=sys.stderr)
         print(f"pneucosim: results up to the failure are in {out}", file=sys.stderr)
-        return EXIT_INTERRUPTED if stop.requested else EXIT_FAILED
-    return 0
+    if stop.requested:
+        return stop.exit_code()
+    return 0 if result.complete else EXIT_FAILED
 
 
 def _write_metrics(result, out: Path) -> dict:
@@ -109,14 +83,20 @@ def _write_metrics(result, out: Path) -> dict:
 
 
 def _cmd_reference(args) -> int:
-    from . import reference, report, scenario
+    from . import cosim, reference, report, scenario
 
     sc = scenario.load(args.scenario)
+    cosim.load_system(sc)
     out = Path(args.out) if args.out else _default_out(f"{sc.name}-reference")
+    if not (0 < args.rtol < 1):
+        raise ScenarioError("--rtol", [f"{args.rtol!r}: must be a relative tolerance in (0, 1)"])
+    if args.baseline:
+        check_writable(Path(args.baseline), "--baseline", folder=True)
     tol = reference.Tolerances(method=args.method, rtol=args.rtol)
-    result = reference.simulate(sc, tolerances=tol, out_dir=out)
-    m = _write_metrics(result, out)
-    report.run_report(result, m, out)
+    with RunFolder(out, "reference", overwrite=args.overwrite), StopFlag(immediate=True):
+        result = reference.simulate(sc, tolerances=tol, out_dir=out)
+        m = _write_metrics(result, out)
+        report.run_report(result, m, out)
     if args.baseline:
         from . import baseline
 
@@ -158,7 +138,7 @@ def _parse_steps(text):
 
 
 def _cmd_regress(args) -> int:
-    from . import regress, scenario
+    from . import cosim, regress, scenario
 
     sc = scenario.load(args.scenario)
     steps = _parse_steps(args.steps) if args.steps else list(sc.regress_steps)
@@ -169,30 +149,34 @@ def _cmd_regress(args) -> int:
         for h in steps
         if abs(largest / h - round(largest / h)) > 1e-9
     ]
+    if not (0 < horizon < float("inf")):
+        raise ScenarioError("--horizon", [f"{horizon!r}: must be a positive number of seconds"])
     if abs(horizon / largest - round(horizon / largest)) > 1e-9:
         problems.append(f"horizon {horizon:g} s is not a whole number of the largest step {largest:g} s")
     if problems:
         raise ScenarioError(args.scenario, problems)
     sc = sc.with_changes(stop_time=sc.start_time + horizon)
+    cosim.load_system(sc)
     out = Path(args.out) if args.out else _default_out(f"{sc.name}-regress")
-    progress = (lambda h: print(f"  h = {h:g} s done", file=sys.stderr)) if not args.quiet else None
-    result = regress.regress(sc, steps, progress=progress)
-    files = regress.write(result, out)
-    print(regress.table(result))
-    if args.methods:
-        import json
-
-        comparison = regress.methods(sc, steps)
-        (out / "methods.json").write_text(json.dumps(comparison, indent=2) + "\n")
-        with open(out / "regress.md", "a") as f:
-            f.write(
-                "\n## Coupling methods: error vs wall time\n\n" + regress.methods_table(comparison) + "\n"
-            )
-        print()
-        print(regress.methods_table(comparison))
-        files.append(out / "methods.json")
-    print("wrote " + ", ".join(str(f) for f in files))
     thresholds = {**sc.thresholds, **_parse_thresholds(args.threshold)}
+    progress = (lambda h: print(f"  h = {h:g} s done", file=sys.stderr)) if not args.quiet else None
+    with RunFolder(out, "regress", overwrite=args.overwrite), StopFlag(immediate=True):
+        result = regress.regress(sc, steps, progress=progress)
+        files = regress.write(result, out)
+        print(regress.table(result))
+        if args.methods:
+            import json
+
+            comparison = regress.methods(sc, steps)
+            (out / "methods.json").write_text(json.dumps(comparison, indent=2) + "\n")
+            with open(out / "regress.md", "a") as f:
+                f.write(
+                    "\n## Coupling methods: error vs wall time\n\n" + regress.methods_table(comparison) + "\n"
+                )
+            print()
+            print(regress.methods_table(comparison))
+            files.append(out / "methods.json")
+    print("wrote " + ", ".join(str(f) for f in files))
     bad = regress.violations(result, thresholds)
     for line in bad:
         print(f"pneucosim: regression threshold exceeded: {line}", file=sys.stderr)
@@ -200,7 +184,7 @@ def _cmd_regress(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from . import compare, scenario
+    from . import compare, cosim, scenario
 
     sc = scenario.load(args.scenario)
     variants = args.variants.split(",") if args.variants else list(compare.VARIANTS)
@@ -211,12 +195,16 @@ def _cmd_compare(args) -> int:
         raise ScenarioError(
             "--variants", [f"{v!r}: unknown variant (allowed: {', '.join(controller.VARIANTS)})" for v in bad]
         )
+    cosim.load_system(sc)
     out = Path(args.out) if args.out else _default_out(f"{sc.name}-compare")
+    if args.readme and not Path(args.readme).is_file():
+        raise ScenarioError("--readme", [f"{args.readme!r}: no such file"])
     progress = (lambda v: print(f"  {v} done", file=sys.stderr)) if not args.quiet else None
-    result = compare.compare(
-        sc, variants, out_dir=out / "runs", with_reference=not args.no_reference, progress=progress
-    )
-    files = compare.write(result, out)
+    with RunFolder(out, "compare", overwrite=args.overwrite), StopFlag(immediate=True):
+        result = compare.compare(
+            sc, variants, out_dir=out / "runs", with_reference=not args.no_reference, progress=progress
+        )
+        files = compare.write(result, out)
     print(compare.markdown_block(result))
     print("wrote " + ", ".join(str(f) for f in files[:2]) + f" and {len(files) - 2} figures")
     if args.readme:
@@ -231,23 +219,40 @@ def _cmd_sweep(args) -> int:
     sweep = sw.load(args.sweep)
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
     out = Path(args.out) if args.out else _default_out(f"{sweep.path.stem}")
-    n_cases = len(sweep.cases())
-    done = len(sw.read_rows(out)) if out.exists() else 0
-    if not args.quiet:
-        where = (
-            args.scheduler
-            or f"a local cluster of {args.workers or __import__('os').cpu_count()} worker processes"
+    sw.check_axes(sweep)
+    with RunFolder(out, "sweep", overwrite=args.overwrite, resume=True), StopFlag(immediate=True):
+        context = sw.context(sweep)
+        n_cases = len(sweep.cases())
+        done = len(sw.resumable(sw.read_rows(out), sweep, context, retry_failed=args.retry_failed))
+        if not args.quiet:
+            where = args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
+            print(f"{n_cases} cases ({done} already in {out}), on {where}", file=sys.stderr)
+        rows = sw.run(
+            sweep,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=Progress("sweep", not args.quiet),
+            retry_failed=args.retry_failed,
         )
-        print(f"{n_cases} cases ({done} already in {out}), on {where}", file=sys.stderr)
-    rows = sw.run(
-        sweep, out, workers=args.workers, scheduler=args.scheduler, progress=Progress("sweep", not args.quiet)
-    )
     failed = [r for r in rows if r["status"] != "ok"]
     print(f"wrote {out / 'sweep.csv'}: {len(rows)} cases, {len(failed)} not ok")
     for r in failed[:10]:
         print(f"  case {r['case']} {r['status']}: {r['error']}", file=sys.stderr)
     return 0
+
+
+def _check_scheduler(address: str) -> None:
+    """A Dask scheduler address: ``scheme://host:port`` (tcp, tls, ws, wss, ucx) or ``host:port``."""
+    import re
+
+    if not re.fullmatch(r"((tcp|tls|ws|wss|ucx)://)?[A-Za-z0-9_.\-\[\]:]+:\d{1,5}", address):
+        raise ScenarioError(
+            "--scheduler", [f"{address!r}: expected a Dask scheduler address like tcp://host:8786"]
+        )
 
 
 def _cmd_check(args) -> int:
@@ -257,7 +262,7 @@ def _cmd_check(args) -> int:
         from . import sweep as sw
 
         sweep = sw.load(args.scenario)
-        cosim.load_system(scenario.load(sweep.base))
+        sw.check_axes(sweep)
         print(f"{args.scenario}: ok (sweep of {len(sweep.cases())} cases over {len(sweep.axes)} axes)")
         return 0
     sc = scenario.load(args.scenario)
@@ -272,7 +277,11 @@ def _cmd_check(args) -> int:
 def _cmd_export_ssp(args) -> int:
     from . import scenario, ssp_export
 
-    path, strings = ssp_export.export(scenario.load(args.scenario), Path(args.out))
+    out = Path(args.out)
+    check_writable(out, "--out", folder=False)
+    if out.suffix != ".ssp":
+        raise ScenarioError("--out", [f"{args.out!r}: must name an .ssp file"])
+    path, strings = ssp_export.export(scenario.load(args.scenario), out)
     print(f"wrote {path}")
     if strings:
         print(
@@ -281,6 +290,12 @@ def _cmd_export_ssp(args) -> int:
             file=sys.stderr,
         )
     return 0
+
+
+def _overwrite(p) -> None:
+    p.add_argument(
+        "--overwrite", action="store_true", help="clear the output folder first (only one pneucosim wrote)"
+    )
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -293,13 +308,15 @@ def make_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="co-simulate a scenario and write results, metrics and a report")
     p.add_argument("scenario", help="scenario TOML file")
-    p.add_argument("--out", help="output folder (default runs/<scenario>-<timestamp>/)")
+    p.add_argument("--out", help="output folder, new or empty (default runs/<scenario>-<timestamp>/)")
+    _overwrite(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("reference", help="solve the scenario's closed loop as one ODE (solve_ivp)")
     p.add_argument("scenario")
     p.add_argument("--out", help="output folder (default runs/<scenario>-reference-<timestamp>/)")
+    _overwrite(p)
     p.add_argument("--method", default="DOP853", choices=["DOP853", "RK45", "LSODA", "Radau", "BDF"])
     p.add_argument("--rtol", type=float, default=1e-10)
     p.add_argument(
@@ -327,6 +344,7 @@ def make_parser() -> argparse.ArgumentParser:
         help="also compare fixed-step ZOH, fixed-step linear extrapolation and the adaptive step",
     )
     p.add_argument("--out", help="output folder")
+    _overwrite(p)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_regress)
 
@@ -336,7 +354,8 @@ def make_parser() -> argparse.ArgumentParser:
         "--variants", help="comma-separated (default: passive,backstepping,back_cfc,back_ppf,proposed)"
     )
     p.add_argument("--out", help="output folder")
-    p.add_argument("--readme", help="update this README's generated comparison block")
+    _overwrite(p)
+    p.add_argument("--readme", help="update the generated comparison block of this page (docs/results.md)")
     p.add_argument("--no-reference", action="store_true", help="skip the monolithic reference per variant")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_compare)
@@ -345,7 +364,9 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("sweep", help="sweep TOML file")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://host:8786")
-    p.add_argument("--out", help="output folder; re-running with the same folder resumes")
+    p.add_argument("--out", help="output folder; re-running the same sweep into it resumes")
+    p.add_argument("--overwrite", action="store_true", help="clear the folder first: start the sweep afresh")
+    p.add_argument("--retry-failed", action="store_true", help="on resume, run the cases that failed again")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_sweep)
 
@@ -364,13 +385,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with StopFlag(immediate=True):  # until a command installs its own: any signal ends it at once
+            return args.func(args)
     except (ScenarioError, ParameterError, FmuRefused) as exc:
         print(f"pneucosim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except CosimError as exc:
         print(f"pneucosim: simulation failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except Interrupted as exc:
+        print(f"pneucosim: {exc}", file=sys.stderr)
+        return exc.code
     except KeyboardInterrupt:
         print("pneucosim: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

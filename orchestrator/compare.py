@@ -1,9 +1,9 @@
 """``pneucosim compare``: one co-simulation per controller variant, a comparison table and overlaid figures,
 and the paper's claims side by side with what this physics gives.
 
-The Markdown this writes into the README between ``<!-- compare:<scenario>:begin -->`` and
-``<!-- compare:<scenario>:end -->`` is produced by the command (``--readme README.md``); a test checks it
-is current.
+The Markdown this writes into a documentation page between ``<!-- compare:<scenario>:begin -->`` and
+``<!-- compare:<scenario>:end -->`` is produced by the command (``--readme docs/results.md`` for the paper
+scenario); a test checks it is current.
 """
 
 from __future__ import annotations
@@ -204,14 +204,6 @@ def write(result: dict, out_dir: Path) -> list[Path]:
         + "\n\n".join(f"![{f.stem}]({f.name})" for f in files)
         + "\n"
     )
-    rep = out_dir / "report.md"
-    if rep.is_file() and "## Comparison of the controllers" not in rep.read_text():
-        rep.write_text(
-            rep.read_text()
-            + f"\n## Comparison of the controllers\n\n{markdown_block(result)}\n\n"
-            + "\n\n".join(f"![{f.stem}]({f.name})" for f in files)
-            + "\n"
-        )
     return [js, md, *files]
 
 
@@ -228,7 +220,8 @@ def render_readme(text: str, result: dict) -> str:
 
 
 def update_readme(readme: Path, result: dict) -> bool:
-    """Replace the scenario's generated block in the README; return True if it changed."""
+    """Replace the scenario's generated block in ``readme`` (docs/results.md for the paper scenario); return True
+    if it changed."""
     text = readme.read_text()
     new = render_readme(text, result)
     if new != text:

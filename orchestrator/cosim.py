@@ -9,7 +9,7 @@ failure and says so (``"complete": false`` and the error).
 from __future__ import annotations
 
 import hashlib
-import json
+import os
 import platform
 import time
 from dataclasses import dataclass, field
@@ -21,6 +21,7 @@ from . import models
 from .errors import CosimError, ScenarioError
 from .fmi import FmuSlave, check_archive
 from .master import ALGORITHMS, Recorder, SlaveIO, stepping_loop
+from .runfolder import write_json
 from .scenario import Scenario
 from .system import SystemDescription, check_against_fmus, read_system
 
@@ -259,6 +260,9 @@ def simulate(
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
+        # marked as running until the end rewrites it: after a kill -9 the folder says it is incomplete
+        running = {"command": "run", "complete": False, "status": "running", "pid": os.getpid()}
+        write_json(out_dir / "metadata.json", {"run": running})
     every = round(scenario.output_interval / scenario.step)
     n_steps = scenario.n_steps
     meta = {
@@ -375,8 +379,11 @@ def simulate(
         if recorder is not None:
             recorder.close()
         cosim.close()
+    interrupted = not complete and stop is not None and stop()
     meta["run"] = {
+        "command": "run",
         "complete": complete,
+        "status": "complete" if complete else "interrupted" if interrupted else "failed",
         "error": error,
         "steps_done": steps_done,
         "loop_wall_time": meta.pop("loop_wall_time", None),
@@ -386,5 +393,5 @@ def simulate(
     signals = recorder.result() if recorder else {"time": np.zeros(0)}
     meta["events"] = events(signals, error)
     if out_dir is not None:
-        (out_dir / "metadata.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        write_json(out_dir / "metadata.json", meta)
     return RunResult(scenario, signals, meta, out_dir, complete, error)

@@ -1,7 +1,7 @@
-"""Generated parts of the README: each FMU's inputs, outputs and parameters, read from the built FMUs'
-model descriptions (so the documentation is the interface). ``python -m pneucosim.orchestrator.docs README.md``
-rewrites every ``<!-- fmu:<Model>:begin -->`` ... ``<!-- fmu:<Model>:end -->`` block; a test checks they
-are current."""
+"""Generated parts of the documentation: each FMU's inputs, outputs and parameters, read from the built FMUs'
+model descriptions (so the documentation is the interface). ``python -m pneucosim.orchestrator.docs
+[docs/fmus.md]`` rewrites every ``<!-- fmu:<Model>:begin -->`` ... ``<!-- fmu:<Model>:end -->`` block of that
+page (default ``docs/fmus.md``); a test checks they are current."""
 
 from __future__ import annotations
 
@@ -42,11 +42,16 @@ def render(text: str, fmu_dir: Path) -> str:
     return re.sub(r"<!-- fmu:(\w+):begin -->.*?<!-- fmu:\1:end -->", repl, text, flags=re.S)
 
 
-def update(readme: Path, fmu_dir: Path) -> bool:
-    text = readme.read_text()
+#: the page that holds the FMU blocks, relative to the repository root
+DEFAULT_PAGE = "docs/fmus.md"
+
+
+def update(page: Path, fmu_dir: Path) -> bool:
+    """Regenerate the FMU blocks of ``page``; return True if it changed."""
+    text = page.read_text()
     new = render(text, fmu_dir)
     if new != text:
-        readme.write_text(new)
+        page.write_text(new)
     return new != text
 
 
@@ -56,6 +61,6 @@ if __name__ == "__main__":
     fmus, _ = builder.ensure_built()
     print(
         "updated"
-        if update(Path(sys.argv[1] if len(sys.argv) > 1 else "README.md"), builder.DEFAULT_OUT)
+        if update(Path(sys.argv[1] if len(sys.argv) > 1 else DEFAULT_PAGE), builder.DEFAULT_OUT)
         else "unchanged"
     )

@@ -17,6 +17,7 @@ import functools
 import shutil
 import tempfile
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 
 import numpy as np
@@ -31,6 +32,7 @@ from fmpy.fmi2 import (
 )
 
 from .errors import CosimError, FmuRefused
+from .runfolder import extraction_prefix, remove_dead_extractions
 
 
 class StepTimeout(TimeoutError):
@@ -62,8 +64,9 @@ def _check_archive(path: Path):
     Raises
     ------
     FmuRefused
-        The file is missing, not a zip, has an entry that escapes the extraction folder (absolute path,
-        ``..``, symbolic link), or is not an FMI 2.0 Co-Simulation FMU with a binary for this platform.
+        The file is missing, not a zip, has a damaged entry (CRC), has an entry that escapes the extraction
+        folder (absolute path, ``..``, symbolic link), or is not an FMI 2.0 Co-Simulation FMU with a binary
+        for this platform.
     """
     path = Path(path)
     if not path.is_file():
@@ -78,6 +81,19 @@ def _check_archive(path: Path):
                 if (info.external_attr >> 16) & 0o170000 == 0o120000:
                     raise FmuRefused(f"{path}: entry {name!r} is a symbolic link; refused")
             names = set(zf.namelist())
+            try:
+                damaged = zf.testzip()  # every entry's CRC-32 (cached per file size and mtime)
+            except (
+                zipfile.BadZipFile,
+                zlib.error,
+                EOFError,
+                OSError,
+                RuntimeError,
+                NotImplementedError,
+            ) as exc:
+                damaged = f"? ({exc})"
+            if damaged is not None:
+                raise FmuRefused(f"{path}: entry {damaged!r} is damaged (its CRC-32 check fails); refused")
     except zipfile.BadZipFile as exc:
         raise FmuRefused(f"{path}: not an FMU (not a zip archive: {exc})") from exc
     if "modelDescription.xml" not in names:
@@ -110,6 +126,15 @@ def _check_archive(path: Path):
 
 _LOGS: dict = {}  #: componentEnvironment id -> that instance's log deque
 _next_env = 0
+_cleaned = set()
+
+
+def _clean_once(root) -> None:
+    """Before this process extracts its first FMU there: remove the extraction folders that processes killed
+    without a chance to clean up (``kill -9``) left behind; their names carry the dead process's id."""
+    if root not in _cleaned:
+        _cleaned.add(root)
+        remove_dead_extractions(root)
 
 
 def _dispatch(env, instance, status, category, message):
@@ -149,7 +174,8 @@ class FmuSlave:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.log = collections.deque(maxlen=LOG_LINES)
         self.time = 0.0
-        self._dir = Path(tempfile.mkdtemp(prefix=f"pneucosim_{name}_", dir=unzip_root))
+        _clean_once(unzip_root)
+        self._dir = Path(tempfile.mkdtemp(prefix=extraction_prefix(name), dir=unzip_root))
         self._instantiated = False
         self._terminated = False
         self._fatal = False

@@ -242,7 +242,9 @@ class Recorder:
         self._flush_rows = flush_rows
         self._file = open(path, "w") if path is not None else None
         if self._file:
+            # the header reaches the disk at once: a run killed before its first flush still has it
             self._file.write(",".join(['"time"'] + [f'"{n}"' for n in self.names]) + "\n")
+            self._file.flush()
 
     def observe(self, n: int, t: float, Y: np.ndarray):
         if n % self.every:

@@ -14,7 +14,6 @@ explicit method resolves with very short steps; ``Radau`` is available as the st
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ from ..controller import core
 from ..fmus import plant, road, valve
 from .cosim import RunResult, load_system, versions
 from .errors import ScenarioError
+from .runfolder import write_json
 from .scenario import Scenario
 
 ROLES = {
@@ -179,7 +179,13 @@ def simulate(
             "rhs_calls": loop.calls,
             "wall_time": wall,
         },
-        "run": {"complete": error is None, "error": error, "wall_time": wall},
+        "run": {
+            "command": "reference",
+            "complete": error is None,
+            "status": "complete" if error is None else "failed",
+            "error": error,
+            "wall_time": wall,
+        },
         "versions": versions(),
     }
     result = RunResult(scenario, signals, meta, out_dir, error is None, error)
@@ -187,7 +193,7 @@ def simulate(
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         write_csv(out_dir / "results.csv", signals, scenario.record)
-        (out_dir / "metadata.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        write_json(out_dir / "metadata.json", meta)
     return result
 
 

@@ -340,62 +340,160 @@ def run_serial(sweep: Sweep, cases=None) -> list[dict]:
     ]
 
 
-def run(
-    sweep: Sweep, out_dir: Path, *, workers: int | None = None, scheduler: str | None = None, progress=None
-) -> list[dict]:
-    """Run every case not yet in ``out_dir/cases.jsonl`` on Dask; write the table and plots; return all rows."""
-    from dask.distributed import Client, LocalCluster, as_completed
+def check_axes(sweep: Sweep) -> None:
+    """Every axis names a component of the base scenario's system and a parameter of that FMU: refused
+    (``ScenarioError``, exit 2) before any case starts, rather than as every case failing."""
+    from . import cosim, scenario
+    from .errors import ScenarioError
 
+    system, mds, _ = cosim.load_system(scenario.load(sweep.base))
+    problems = []
+    for a in sweep.axes:
+        if a.component not in mds:
+            names = ", ".join(c.name for c in system.components)
+            problems.append(f"axis {a.name!r}: no component {a.component!r} in the system (it has {names})")
+            continue
+        params = {v.name for v in mds[a.component].modelVariables if v.causality == "parameter"}
+        if a.parameter not in params:
+            problems.append(
+                f"axis {a.name!r}: {a.component}.{a.parameter} is not a parameter of "
+                f"{mds[a.component].modelName} (it has {', '.join(sorted(params))})"
+            )
+    if problems:
+        raise ScenarioError(sweep.path, problems)
+
+
+def context(sweep: Sweep) -> str:
+    """What every case of ``sweep`` shares, as a hash: the base scenario's text, the system's, every FMU's
+    content, the stop time, the metrics asked and the axes (name -> component.parameter). A case's identity is
+    this and its values: a change to any of them makes the old result stale, never silently reused."""
+    from . import cosim, scenario
+
+    base = scenario.load(sweep.base)
+    system, _, _ = cosim.load_system(base)
+    h = hashlib.sha256()
+    for part in (
+        sweep.base.read_bytes(),
+        system.path.read_bytes(),
+        *(
+            f"{c.name}:{hashlib.sha256(c.source.read_bytes()).hexdigest()}".encode()
+            for c in system.components
+        ),
+        json.dumps([sweep.stop_time, list(sweep.metrics), _axes(sweep)]).encode(),
+    ):
+        h.update(hashlib.sha256(part).digest())
+    return h.hexdigest()
+
+
+def identity(context_hash: str, case: dict) -> str:
+    """The identity of one effective case (see ``context``)."""
+    key = context_hash + json.dumps(case["values"], sort_keys=True)
+    return hashlib.sha256(key.encode()).hexdigest()[:24]
+
+
+def resumable(rows: dict, sweep: Sweep, context_hash: str, *, retry_failed: bool = False) -> dict:
+    """The rows of ``cases.jsonl`` that are results of this sweep's cases as they stand now: case -> row."""
+    out = {}
+    for c in sweep.cases():
+        row = rows.get(c["case"])
+        if row is not None and row.get("identity") == identity(context_hash, c):
+            if not (retry_failed and row.get("status") != "ok"):
+                out[c["case"]] = row
+    return out
+
+
+def run(
+    sweep: Sweep,
+    out_dir: Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress=None,
+    retry_failed: bool = False,
+) -> list[dict]:
+    """Run every case that ``out_dir/cases.jsonl`` holds no current result of, on Dask; write the table and
+    plots; return all rows.
+
+    ``cases.jsonl`` is first rewritten to hold only current results (stale ones and a line cut short by a
+    kill are dropped), then each finished case is appended at once. A case whose worker process dies is
+    recorded as failed with the cause, and the sweep goes on; a resume runs it again only with
+    ``retry_failed``.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    done = read_rows(out_dir)
+    ctx = context(sweep)
+    logged = read_rows(out_dir)
+    done = resumable(logged, sweep, ctx, retry_failed=retry_failed)
+    _rewrite_log(out_dir / "cases.jsonl", [r for r in logged.values() if done.get(r["case"]) is r])
     todo = [c for c in sweep.cases() if c["case"] not in done]
     if todo:
-        p = payload(sweep)
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-        else:
+        by_case = {c["case"]: c for c in todo}
+        with open(out_dir / "cases.jsonl", "a") as log:
+            for row in _run_on_dask(sweep, todo, workers=workers, scheduler=scheduler, progress=progress):
+                row["identity"] = identity(ctx, by_case[row["case"]])
+                log.write(json.dumps(row) + "\n")
+                log.flush()
+                done[row["case"]] = row
+    rows = [done[c["case"]] for c in sweep.cases() if c["case"] in done]
+    write_table(sweep, rows, out_dir)
+    return rows
+
+
+def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
+    """Yield each case's row as it finishes; a task that fails outside ``run_case`` (its worker died) too."""
+    import dask
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    p = payload(sweep)
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        # a case that kills its worker is data: fail its task at the first death instead of killing more
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
             cluster = LocalCluster(
                 n_workers=workers or os.cpu_count() or 1,
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
             )
-            client = Client(cluster)
-        try:
-            remote = client.scatter(p, broadcast=True)
-            futures = [
-                client.submit(
-                    run_case,
-                    remote,
-                    c,
-                    _axes(sweep),
-                    list(sweep.metrics),
-                    sweep.stop_time,
-                    key=f"case-{c['case']}",
-                    pure=False,
+        client = Client(cluster)
+    try:
+        remote = client.scatter(p, broadcast=True)
+        futures = {
+            client.submit(
+                run_case,
+                remote,
+                c,
+                _axes(sweep),
+                list(sweep.metrics),
+                sweep.stop_time,
+                key=f"case-{c['case']}",
+                pure=False,
+            ): c
+            for c in todo
+        }
+        for i, fut in enumerate(as_completed(futures), 1):
+            try:
+                row = fut.result()
+            except Exception as exc:  # the worker process died running it (or the cluster lost it)
+                case = futures[fut]
+                row = {"case": case["case"], **case["values"], "status": "failed"}
+                row["error"] = (
+                    f"worker process died: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
                 )
-                for c in todo
-            ]
-            with open(out_dir / "cases.jsonl", "a") as log:
-                for i, fut in enumerate(as_completed(futures), 1):
-                    row = fut.result()
-                    log.write(json.dumps(row) + "\n")
-                    log.flush()
-                    done[row["case"]] = row
-                    if progress:
-                        progress(i, len(todo))
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    rows = [done[c["case"]] for c in sweep.cases() if c["case"] in done]
-    write_table(sweep, rows, out_dir)
-    return rows
+                row["wall_time"] = None
+            yield row
+            if progress:
+                progress(i, len(todo))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def read_rows(out_dir: Path) -> dict:
+    """case -> row of ``cases.jsonl``; a line that is not whole JSON (cut short by a kill) is skipped."""
     rows = {}
     path = Path(out_dir) / "cases.jsonl"
     if path.exists():
@@ -403,9 +501,16 @@ def read_rows(out_dir: Path) -> dict:
             try:
                 row = json.loads(line)
                 rows[row["case"]] = row
-            except (ValueError, KeyError):
-                continue  # a line cut short by an interruption: that case runs again
+            except (ValueError, KeyError, TypeError):
+                continue
     return rows
+
+
+def _rewrite_log(path: Path, rows) -> None:
+    """``cases.jsonl`` with exactly ``rows``, replaced atomically."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    tmp.replace(path)
 
 
 def write_table(sweep: Sweep, rows: list[dict], out_dir: Path) -> list[Path]:

@@ -40,7 +40,7 @@ def test_reference_two_solvers_agree(variant):
 @pytest.mark.parametrize("variant", list(SCEN))
 def test_cosimulation_converges_at_first_order(variant):
     """Jacobi with zero-order hold, on each variant's [regress] steps and horizon (see the scenario files and
-    the README for why those): the max error of z_s, zddot_s and P and the RMS error of the command shrink
+    docs/verification.md for why those): the max error of z_s, zddot_s and P and the RMS error of the command shrink
     with an observed order in [0.8, 1.3] between successive steps."""
     sc = _load(variant)
     sc = sc.with_changes(stop_time=sc.regress_horizon)
@@ -95,6 +95,7 @@ def test_regress_command_table_plot_and_threshold_exit(tmp_path, capsys):
                 "--out",
                 str(out),
                 "--quiet",
+                "--overwrite",  # the folder holds the first run's files: it belongs to one run at a time
                 "--threshold",
                 "plant.z_s=1",
             ]

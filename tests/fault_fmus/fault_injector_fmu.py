@@ -1,6 +1,6 @@
 """Test FMU ``FaultInjector``: stands in for the valve (input ``P``, output ``mdot``) and misbehaves on purpose
 from ``at`` on: ``mode`` = "raise" (exception in do_step), "discard" (returns False), "nan" (NaN output),
-"hang" (never returns from do_step), "none"."""
+"hang" (never returns from do_step), "exit" (ends the whole process, as a crash in native code would), "none"."""
 
 import time
 
@@ -35,6 +35,10 @@ class FaultInjector(Fmi2Slave):
                 return False
             if self.mode == "nan":
                 self.mdot = float("nan")
+            if self.mode == "exit":
+                import os
+
+                os._exit(3)
             if self.mode == "hang":
                 while True:
                     time.sleep(0.01)

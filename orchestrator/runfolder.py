@@ -1,0 +1,266 @@
+"""Output folders owned by one run, and the signals that end a run early.
+
+The model (docs/troubleshooting.md says the same to users):
+
+- A command writes into a folder that is **new or empty**. A folder that holds anything else is refused
+  (exit 2) unless ``--overwrite``, which clears it first, and only if it is a pneucosim output folder (it holds
+  ``metadata.json``, ``cases.jsonl`` or a lock file): pneucosim never empties a folder it did not write.
+  A sweep's folder is the exception: re-running the same sweep into it resumes (see ``sweep.py``).
+- ``.pneucosim.lock`` holds the owner's process id while the command runs. A second command on the same
+  folder refuses (exit 2) while that process lives; the lock of a process that died (``kill -9``) is taken
+  over.
+- ``metadata.json`` is written first, with ``run.complete = false`` and ``run.status = "running"``, and
+  rewritten at the end (``"complete"``, ``"failed"`` or ``"interrupted"``): a reader of the folder alone can
+  tell whether the run finished; after ``kill -9`` it still says ``running`` and names the dead process.
+
+Signals: SIGINT, SIGTERM and SIGHUP ask the master to stop at the next communication point; it writes what it
+has, frees the FMUs and the command exits with 128 + the signal number. A second signal, or one during work
+that has no communication points (the monolithic reference), raises ``Interrupted`` at once.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import shutil
+import signal
+import tempfile
+from pathlib import Path
+
+from .errors import ScenarioError
+
+LOCK = ".pneucosim.lock"
+#: files whose presence marks a folder as written by pneucosim
+MARKERS = ("metadata.json", "cases.jsonl", LOCK)
+SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
+
+
+class Interrupted(Exception):
+    """A signal ended the work; ``code`` is the exit status it calls for (128 + the signal number)."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        self.signum = signum
+        self.code = 128 + signum
+
+
+class StopFlag:
+    """While active, SIGINT, SIGTERM and SIGHUP set ``requested`` (the master polls it between steps); a second
+    signal raises ``Interrupted``. Outside the main thread signals cannot be caught: it does nothing there."""
+
+    def __init__(self, *, immediate: bool = False):
+        self.signum = None
+        #: raise ``Interrupted`` at the first signal (work that has no communication point to stop at)
+        self.immediate = immediate
+        self._old = {}
+
+    @property
+    def requested(self) -> bool:
+        return self.signum is not None
+
+    def __enter__(self):
+        def handler(signum, frame):
+            if self.signum is not None or self.immediate:
+                self.signum = signum
+                raise Interrupted(signum)
+            self.signum = signum
+
+        for s in SIGNALS:
+            try:
+                self._old[s] = signal.signal(s, handler)
+            except ValueError:  # not the main thread
+                break
+        return self
+
+    def __exit__(self, *exc):
+        for s, old in self._old.items():
+            signal.signal(s, old)
+        self._old = {}
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _unwritable(path: Path, *, folder: bool) -> str | None:
+    """Why ``path`` (a folder, or a file if not ``folder``) cannot be written, or None."""
+    if folder and path.exists() and not path.is_dir():
+        return "is a file, not a folder"
+    if not folder and path.is_dir():
+        return "is a folder, not a file"
+    existing = next((p for p in [path, *path.parents] if p.exists()), None)
+    if existing is not None and not existing.is_dir():
+        return f"cannot be made ({existing} is a file)"
+    if existing is not None and not os.access(existing, os.W_OK | os.X_OK):
+        return f"cannot be written ({existing} is not writable)"
+    return None
+
+
+def check_writable(path: Path, argument: str, *, folder: bool) -> None:
+    """Refuse, before any work, a path that cannot be written: exit 2 naming the argument."""
+    problem = _unwritable(Path(path), folder=folder)
+    if problem:
+        raise ScenarioError(argument, [f"{str(path)!r} {problem}"])
+
+
+def check_output_folder(path: Path, argument: str = "--out", *, overwrite: bool = False) -> None:
+    """Refuse, before any work, an output folder that cannot be this command's: exit 2 with the reason."""
+    path = Path(path)
+    problem = _unwritable(path, folder=True)
+    if problem is None:
+        if path.is_dir() and any(path.iterdir()):
+            if not overwrite:
+                problem = "is not empty (give --overwrite to clear it, or another folder)"
+            elif not any((path / m).exists() for m in MARKERS):
+                problem = "is not empty and was not written by pneucosim: --overwrite clears only pneucosim's folders"
+    if problem:
+        raise ScenarioError(argument, [f"{str(path)!r} {problem}"])
+
+
+class RunFolder:
+    """Own ``path`` for the duration of a command (see the module docstring)."""
+
+    def __init__(
+        self,
+        path: Path,
+        command: str,
+        *,
+        argument: str = "--out",
+        overwrite: bool = False,
+        resume: bool = False,
+    ):
+        self.path = Path(path)
+        self.command, self.argument = command, argument
+        self.overwrite, self.resume = overwrite, resume
+        #: how the command ended, if it says so before leaving ("complete", "failed"); else from the exception
+        self.status = None
+        self._locked = False
+
+    @property
+    def metadata(self) -> Path:
+        return self.path / "metadata.json"
+
+    def __enter__(self):
+        if not self.resume or self.overwrite:
+            check_output_folder(self.path, self.argument, overwrite=self.overwrite)
+        self.path.mkdir(parents=True, exist_ok=True)
+        self._lock()
+        if self.overwrite:
+            for p in self.path.iterdir():
+                if p.name != LOCK:
+                    shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        if not self.resume:
+            write_json(self.metadata, {"run": self._run("running")})
+        return self
+
+    def _run(self, status: str) -> dict:
+        return {
+            "command": self.command,
+            "complete": status == "complete",
+            "status": status,
+            "pid": os.getpid(),
+        }
+
+    def __exit__(self, exc_type, exc, tb):
+        try:
+            if not self.resume:
+                self._finish(exc)
+        finally:
+            if self._locked:
+                (self.path / LOCK).unlink(missing_ok=True)
+                self._locked = False
+
+    def _finish(self, exc) -> None:
+        """Close ``metadata.json`` unless the work did (``cosim``/``reference`` write the full record)."""
+        try:
+            meta = json.loads(self.metadata.read_text())
+        except (OSError, ValueError):
+            meta = {}
+        run = meta.get("run", {})
+        if run.get("status") not in (None, "running"):
+            return
+        if isinstance(exc, (Interrupted, KeyboardInterrupt)):
+            status = "interrupted"
+        elif exc is not None:
+            status = "failed"
+        else:
+            status = self.status or "complete"
+        run = {**run, **self._run(status)}
+        if exc is not None:
+            run["error"] = str(exc) or type(exc).__name__
+        write_json(self.metadata, {**meta, "run": run})
+
+    def _lock(self) -> None:
+        lock = self.path / LOCK
+        for _ in range(3):
+            try:
+                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                try:
+                    owner = int(lock.read_text().split()[0])
+                except (OSError, ValueError, IndexError):
+                    owner = None
+                if owner is not None and owner != os.getpid() and _alive(owner):
+                    raise ScenarioError(
+                        self.argument,
+                        [f"{str(self.path)!r} is in use by another pneucosim run (pid {owner})"],
+                    ) from None
+                lock.unlink(missing_ok=True)  # its owner died: take the folder over
+                continue
+            with os.fdopen(fd, "w") as f:
+                f.write(f"{os.getpid()}\n")
+            self._locked = True
+            return
+        raise ScenarioError(self.argument, [f"{str(self.path)!r}: could not take the lock {LOCK}"])
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Write ``data`` as JSON atomically (a reader sees the old file or the new one, never half of one)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    tmp.replace(path)
+
+
+# ---- FMU extraction folders of processes that died ---------------------------------------------------------
+EXTRACT_PREFIX = "pneucosim-fmu-"
+
+
+def extraction_prefix(name: str) -> str:
+    """Prefix of an FMU extraction folder: it names the process, so that a later one can prove it dead."""
+    return f"{EXTRACT_PREFIX}{os.getpid()}-{name}-"
+
+
+def remove_dead_extractions(root: Path | None = None) -> list[Path]:
+    """Remove the extraction folders in ``root`` (the temp dir) of processes that are no longer alive."""
+    root = Path(root or tempfile.gettempdir())
+    removed = []
+    try:
+        entries = list(root.iterdir())
+    except OSError:
+        return removed
+    for p in entries:
+        if not p.name.startswith(EXTRACT_PREFIX):
+            continue
+        pid = p.name[len(EXTRACT_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            try:
+                shutil.rmtree(p)
+                removed.append(p)
+            except OSError as exc:
+                if exc.errno != errno.ENOENT:
+                    continue
+    return removed
