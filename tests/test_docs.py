@@ -1,23 +1,62 @@
-"""The README's generated parts are current: FMU interface tables and the paper comparison."""
+"""The documentation is current and self-contained: the generated FMU tables (docs/fmus.md) and paper
+comparison (docs/results.md) match what the code produces, every relative link resolves inside the
+repository, nothing links outside it, and the README stays a short first page."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 from pneucosim.orchestrator import compare, docs, scenario
 
-pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
+FMU_PAGE = ROOT / docs.DEFAULT_PAGE
+RESULTS_PAGE = ROOT / "docs" / "results.md"
+PAGES = [README, *sorted((ROOT / "docs").glob("*.md"))]
+README_MAX_LINES = 160
+
+#: [text](target) and ![alt](target); the target up to whitespace or ")"
+LINK = re.compile(r"!?\[[^\]]*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
+CODE = re.compile(r"```.*?```|`[^`\n]*`", re.S)
 
 
-def test_readme_fmu_tables_match_the_fmus(fmu_dir):
-    text = README.read_text()
-    assert docs.render(text, fmu_dir) == text, "run: python -m pneucosim.orchestrator.docs README.md"
+def _links(text: str) -> list[str]:
+    return LINK.findall(CODE.sub("", text))
 
 
-def test_compare_writes_five_variants_and_the_readme_table_is_current(tmp_path):
+def _anchors(text: str) -> set[str]:
+    """GitHub-style anchors of the Markdown headings in ``text``."""
+    out = set()
+    for heading in re.findall(r"^#{1,6}\s+(.+?)\s*#*\s*$", CODE.sub("", text), flags=re.M):
+        slug = re.sub(r"[^\w\- ]", "", heading.replace("`", "").strip().lower()).replace(" ", "-")
+        out.add(slug)
+    return out
+
+
+@pytest.mark.integration
+def test_fmu_tables_match_the_fmus(fmu_dir):
+    text = FMU_PAGE.read_text()
+    assert "<!-- fmu:" in text
+    assert docs.render(text, fmu_dir) == text, (
+        f"run: python -m pneucosim.orchestrator.docs {docs.DEFAULT_PAGE}"
+    )
+
+
+def test_every_fmu_has_its_generated_block_on_the_fmu_page_and_nowhere_else():
+    text = FMU_PAGE.read_text()
+    models = re.findall(r"<!-- fmu:(\w+):begin -->", text)
+    assert sorted(models) == sorted(
+        ["PneumaticQuarterCar", "ProportionalValve", "RoadProfile", "AdaptiveFuzzyController"]
+    )
+    for page in PAGES:
+        if page != FMU_PAGE:
+            assert "<!-- fmu:" not in page.read_text(), f"{page.relative_to(ROOT)} holds an FMU block"
+
+
+@pytest.mark.integration
+def test_compare_writes_five_variants_and_the_results_page_is_current(tmp_path):
     sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
     result = compare.compare(sc)
     files = compare.write(result, tmp_path)
@@ -34,7 +73,56 @@ def test_compare_writes_five_variants_and_the_readme_table_is_current(tmp_path):
     assert list(result["variants"]) == list(compare.VARIANTS) and list(result["reference"]) == list(
         compare.VARIANTS
     )
-    text = README.read_text()
+    text = RESULTS_PAGE.read_text()
     assert compare.render_readme(text, result) == text, (
-        "run: pneucosim compare scenarios/paper-sine.toml --readme README.md"
+        "run: pneucosim compare scenarios/paper-sine.toml --readme docs/results.md"
     )
+
+
+def test_the_comparison_block_lives_on_the_results_page_only():
+    assert "<!-- compare:paper-sine:begin -->" in RESULTS_PAGE.read_text()
+    for page in PAGES:
+        if page != RESULTS_PAGE:
+            assert "<!-- compare:" not in page.read_text(), (
+                f"{page.relative_to(ROOT)} holds a comparison block"
+            )
+
+
+def test_readme_is_a_short_first_page():
+    n = len(README.read_text().splitlines())
+    assert n <= README_MAX_LINES, (
+        f"README.md has {n} lines (at most {README_MAX_LINES}): move material to docs/"
+    )
+
+
+def test_the_readme_links_every_docs_page():
+    linked = {(README.parent / t.split("#")[0]).resolve() for t in _links(README.read_text())}
+    missing = [p.name for p in PAGES[1:] if p.resolve() not in linked]
+    assert not missing, f"README.md does not link {missing}"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_nothing_links_outside_the_repository(page):
+    text = page.read_text()
+    assert not re.search(r"https?://", text), f"{page.relative_to(ROOT)} names a web address"
+    for target in _links(text):
+        assert not re.match(r"^[a-z][a-z0-9+.-]*:", target, flags=re.I), f"{target}: not a relative link"
+        path = target.split("#")[0]
+        if path:
+            resolved = (page.parent / path).resolve()
+            assert resolved.is_relative_to(ROOT), f"{page.relative_to(ROOT)}: {target} leaves the repository"
+    assert "shared/spec" not in text and "../shared" not in text
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(page):
+    text = page.read_text()
+    broken = []
+    for target in _links(text):
+        path, _, anchor = target.partition("#")
+        dest = (page.parent / path).resolve() if path else page
+        if not dest.exists():
+            broken.append(target)
+        elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest.read_text()):
+            broken.append(target)
+    assert not broken, f"{page.relative_to(ROOT)}: broken links {broken}"
