@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..fmus.validation import ParameterError
 from .errors import CosimError, FmuRefused, ScenarioError
-from .runfolder import Interrupted, RunFolder, StopFlag, check_writable
+from .runfolder import STOP, Interrupted, RunFolder, check_writable, checkpoint
 
 EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
 
@@ -56,8 +56,8 @@ def _cmd_run(args) -> int:
     sc = scenario.load(args.scenario)
     cosim.load_system(sc)  # every problem of the system and its FMUs before the folder is touched
     out = Path(args.out) if args.out else _default_out(sc.name)
-    with RunFolder(out, "run", overwrite=args.overwrite), StopFlag() as stop:
-        result = cosim.simulate(sc, out_dir=out, stop=stop, progress=Progress(sc.name, not args.quiet))
+    with RunFolder(out, "run", overwrite=args.overwrite):
+        result = cosim.simulate(sc, out_dir=out, stop=STOP, progress=Progress(sc.name, not args.quiet))
         m = _write_metrics(result, out)
         rep = report.run_report(result, m, out)
     if not args.quiet:
@@ -65,8 +65,8 @@ def _cmd_run(args) -> int:
     if not result.complete:
         print(f"pneucosim: run incomplete: {result.error}", file=sys.stderr)
         print(f"pneucosim: results up to the failure are in {out}", file=sys.stderr)
-    if stop.requested:
-        return stop.exit_code()
+    if STOP.requested:
+        return STOP.exit_code()
     return 0 if result.complete else EXIT_FAILED
 
 
@@ -93,7 +93,7 @@ def _cmd_reference(args) -> int:
     if args.baseline:
         check_writable(Path(args.baseline), "--baseline", folder=True)
     tol = reference.Tolerances(method=args.method, rtol=args.rtol)
-    with RunFolder(out, "reference", overwrite=args.overwrite), StopFlag(immediate=True):
+    with RunFolder(out, "reference", overwrite=args.overwrite):
         result = reference.simulate(sc, tolerances=tol, out_dir=out)
         m = _write_metrics(result, out)
         report.run_report(result, m, out)
@@ -160,7 +160,7 @@ def _cmd_regress(args) -> int:
     out = Path(args.out) if args.out else _default_out(f"{sc.name}-regress")
     thresholds = {**sc.thresholds, **_parse_thresholds(args.threshold)}
     progress = (lambda h: print(f"  h = {h:g} s done", file=sys.stderr)) if not args.quiet else None
-    with RunFolder(out, "regress", overwrite=args.overwrite), StopFlag(immediate=True):
+    with RunFolder(out, "regress", overwrite=args.overwrite):
         result = regress.regress(sc, steps, progress=progress)
         files = regress.write(result, out)
         print(regress.table(result))
@@ -200,7 +200,7 @@ def _cmd_compare(args) -> int:
     if args.readme and not Path(args.readme).is_file():
         raise ScenarioError("--readme", [f"{args.readme!r}: no such file"])
     progress = (lambda v: print(f"  {v} done", file=sys.stderr)) if not args.quiet else None
-    with RunFolder(out, "compare", overwrite=args.overwrite), StopFlag(immediate=True):
+    with RunFolder(out, "compare", overwrite=args.overwrite):
         result = compare.compare(
             sc, variants, out_dir=out / "runs", with_reference=not args.no_reference, progress=progress
         )
@@ -223,7 +223,7 @@ def _cmd_sweep(args) -> int:
         _check_scheduler(args.scheduler)
     out = Path(args.out) if args.out else _default_out(f"{sweep.path.stem}")
     sw.check_axes(sweep)
-    with RunFolder(out, "sweep", overwrite=args.overwrite, resume=True), StopFlag(immediate=True):
+    with RunFolder(out, "sweep", overwrite=args.overwrite, resume=True):
         context = sw.context(sweep)
         n_cases = len(sweep.cases())
         done = len(sw.resumable(sw.read_rows(out), sweep, context, retry_failed=args.retry_failed))
@@ -385,8 +385,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
     try:
-        with StopFlag(immediate=True):  # until a command installs its own: any signal ends it at once
-            return args.func(args)
+        with STOP:  # signals ask to stop; a command stops at its next safe point (runfolder.py)
+            code = args.func(args)
+            checkpoint()  # a signal at the very end still says so in the exit status
+            return code
     except (ScenarioError, ParameterError, FmuRefused) as exc:
         print(f"pneucosim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from . import cosim, metrics, report
+from .runfolder import checkpoint
 from .scenario import Scenario
 
 VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
@@ -82,6 +83,7 @@ def compare(
     for v in variants:
         vs = variant_scenario(sc, v)
         run = cosim.simulate(vs, out_dir=(Path(out_dir) / v) if out_dir else None)
+        checkpoint()
         results[v], signals[v] = _metrics(run), run.signals
         if with_reference:
             refs[v] = _metrics(reference.simulate(vs))

@@ -21,7 +21,7 @@ from . import models
 from .errors import CosimError, ScenarioError
 from .fmi import FmuSlave, check_archive
 from .master import ALGORITHMS, Recorder, SlaveIO, stepping_loop
-from .runfolder import write_json
+from .runfolder import STOP, write_json
 from .scenario import Scenario
 from .system import SystemDescription, check_against_fmus, read_system
 
@@ -242,6 +242,10 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _either(stop, flag):
+    return flag if stop is None or stop is flag else (lambda: flag.requested or stop())
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -253,8 +257,10 @@ def simulate(
 ) -> RunResult:
     """Co-simulate ``scenario``; write ``results.csv`` and ``metadata.json`` into ``out_dir`` if given.
 
-    Raises ``ScenarioError`` before anything runs if the scenario or system is invalid. An FMU failure or an
-    interrupt does not raise: the result comes back with ``complete = False`` and ``error`` set.
+    Raises ``ScenarioError`` before anything runs if the scenario or system is invalid. An FMU failure (its
+    instantiation included) or a stop request does not raise: the result comes back with ``complete = False``
+    and ``error`` set, and ``metadata.json`` says so. A signal that must end the work at once (``Interrupted``,
+    ``KeyboardInterrupt``) is re-raised after the folder is marked ``interrupted``.
     """
     system, mds, params = load_system(scenario, build=build)
     if out_dir is not None:
@@ -293,11 +299,13 @@ def simulate(
         "parameters": params,
         "versions": versions(),
     }
+    # a signal stops any run at its next communication point, whoever called it (runfolder.STOP)
+    stop = _either(stop, STOP)
     t_wall = time.perf_counter()
-    cosim = Cosimulation(scenario, system, params, scenario.record)
-    recorder = None
-    complete, error, steps_done = False, None, 0
+    cosim = recorder = None
+    complete, error, steps_done, abort = False, None, 0, None
     try:
+        cosim = Cosimulation(scenario, system, params, scenario.record)
         from .master import EXTRAPOLATION
 
         for io in cosim.io:
@@ -375,11 +383,15 @@ def simulate(
     except CosimError as exc:
         error = str(exc)
         steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
+    except BaseException as exc:  # a signal that ends the work at once: mark the folder, then let it go on
+        abort, error = exc, f"interrupted ({exc or type(exc).__name__})"
+        steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
     finally:
         if recorder is not None:
             recorder.close()
-        cosim.close()
-    interrupted = not complete and stop is not None and stop()
+        if cosim is not None:
+            cosim.close()
+    interrupted = abort is not None or (not complete and stop is not None and stop())
     meta["run"] = {
         "command": "run",
         "complete": complete,
@@ -390,6 +402,10 @@ def simulate(
         "simulated_until": scenario.start_time + steps_done * scenario.step,
         "wall_time": time.perf_counter() - t_wall,
     }
+    if abort is not None:
+        if out_dir is not None:
+            write_json(out_dir / "metadata.json", meta)
+        raise abort
     signals = recorder.result() if recorder else {"time": np.zeros(0)}
     meta["events"] = events(signals, error)
     if out_dir is not None:

@@ -26,7 +26,7 @@ from ..controller import core
 from ..fmus import plant, road, valve
 from .cosim import RunResult, load_system, versions
 from .errors import ScenarioError
-from .runfolder import write_json
+from .runfolder import checkpoint, write_json
 from .scenario import Scenario
 
 ROLES = {
@@ -66,6 +66,7 @@ class ClosedLoop:
 
     def rhs(self, t, X):
         self.calls += 1
+        checkpoint()  # a signal ends the solve here (solve_ivp has no other hook)
         xp = X[:5]
         v = X[5]
         xc = X[6:]

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import cosim, reference
+from .runfolder import checkpoint
 from .scenario import Scenario
 
 VARIABLES = ("plant.z_s", "plant.zddot_s", "plant.P", "controller.u")
@@ -40,6 +41,7 @@ def regress(
     for h in steps:
         t0 = time.perf_counter()
         run = cosim.simulate(base.with_changes(step=h))
+        checkpoint()
         wall = time.perf_counter() - t0
         row = {"step": h, "wall_time": wall, "complete": run.complete, "error_message": run.error}
         n = min(len(run.signals["time"]), len(ref.signals["time"]))
@@ -148,6 +150,7 @@ def methods(scenario: Scenario, steps, *, variable: str = "plant.z_s", tolerance
     def measure(label, setting, sc):
         t0 = time.perf_counter()
         run = cosim.simulate(sc)
+        checkpoint()
         wall = time.perf_counter() - t0
         n = min(len(ref), len(run.signals[variable]))
         e = run.signals[variable][:n] - ref[:n]

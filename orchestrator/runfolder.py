@@ -13,9 +13,10 @@ The model (docs/troubleshooting.md says the same to users):
   rewritten at the end (``"complete"``, ``"failed"`` or ``"interrupted"``): a reader of the folder alone can
   tell whether the run finished; after ``kill -9`` it still says ``running`` and names the dead process.
 
-Signals: SIGINT, SIGTERM and SIGHUP ask the master to stop at the next communication point; it writes what it
-has, frees the FMUs and the command exits with 128 + the signal number. A second signal, or one during work
-that has no communication points (the monolithic reference), raises ``Interrupted`` at once.
+Signals: SIGINT, SIGTERM and SIGHUP ask the master to stop at the next communication point (and the other
+commands at their next safe point: a reference's right-hand side call, a sweep's wait for its cases); what was
+recorded is written, the FMUs are freed and the command exits with 128 + the signal number. A second signal
+raises ``Interrupted`` at once.
 """
 
 from __future__ import annotations
@@ -36,8 +37,11 @@ MARKERS = ("metadata.json", "cases.jsonl", LOCK)
 SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
 
 
-class Interrupted(Exception):
-    """A signal ended the work; ``code`` is the exit status it calls for (128 + the signal number)."""
+class Interrupted(BaseException):
+    """A signal ended the work; ``code`` is the exit status it calls for (128 + the signal number).
+
+    A ``BaseException``, like ``KeyboardInterrupt``: no ``except Exception`` on the way may take it for an
+    error of the work it interrupts."""
 
     def __init__(self, signum: int):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
@@ -46,13 +50,14 @@ class Interrupted(Exception):
 
 
 class StopFlag:
-    """While active, SIGINT, SIGTERM and SIGHUP set ``requested`` (the master polls it between steps); a second
-    signal raises ``Interrupted``. Outside the main thread signals cannot be caught: it does nothing there."""
+    """While active, SIGINT, SIGTERM and SIGHUP set ``signum``: the master polls it between steps and the
+    commands at their other safe points (``checkpoint``); a second signal raises ``Interrupted`` at once.
+    Raising only there keeps the exception out of code that must not see it: an FMU's Python code (pythonfmu
+    would turn it into fmi2Fatal) or the import of a native module. Signals can be caught only in the main
+    thread: elsewhere it does nothing."""
 
-    def __init__(self, *, immediate: bool = False):
+    def __init__(self):
         self.signum = None
-        #: raise ``Interrupted`` at the first signal (work that has no communication point to stop at)
-        self.immediate = immediate
         self._old = {}
 
     @property
@@ -61,11 +66,11 @@ class StopFlag:
 
     def __enter__(self):
         def handler(signum, frame):
-            if self.signum is not None or self.immediate:
-                self.signum = signum
+            if self.signum is not None:
                 raise Interrupted(signum)
             self.signum = signum
 
+        self.signum = None
         for s in SIGNALS:
             try:
                 self._old[s] = signal.signal(s, handler)
@@ -83,6 +88,16 @@ class StopFlag:
 
     def exit_code(self) -> int:
         return 128 + self.signum
+
+
+#: the process's one stop flag; ``pneucosim``'s ``main`` holds it active while a command runs
+STOP = StopFlag()
+
+
+def checkpoint() -> None:
+    """A safe point: raise ``Interrupted`` if a signal asked to stop."""
+    if STOP.signum is not None:
+        raise Interrupted(STOP.signum)
 
 
 def _alive(pid: int) -> bool:

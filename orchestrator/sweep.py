@@ -439,15 +439,28 @@ def run(
     return rows
 
 
+#: how long to wait for a remote scheduler to answer [s]
+SCHEDULER_TIMEOUT = 20
+
+
 def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
     """Yield each case's row as it finishes; a task that fails outside ``run_case`` (its worker died) too."""
     import dask
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, LocalCluster
+
+    from .runfolder import checkpoint
 
     p = payload(sweep)
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            from .errors import ScenarioError
+
+            raise ScenarioError(
+                "--scheduler", [f"{scheduler!r}: no Dask scheduler answers there ({exc})"]
+            ) from exc
     else:
         # a case that kills its worker is data: fail its task at the first death instead of killing more
         with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
@@ -473,23 +486,36 @@ def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
             ): c
             for c in todo
         }
-        for i, fut in enumerate(as_completed(futures), 1):
-            try:
-                row = fut.result()
-            except Exception as exc:  # the worker process died running it (or the cluster lost it)
-                case = futures[fut]
-                row = {"case": case["case"], **case["values"], "status": "failed"}
-                row["error"] = (
-                    f"worker process died: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
-                )
-                row["wall_time"] = None
-            yield row
-            if progress:
-                progress(i, len(todo))
+        pending, finished = set(futures), 0
+        while pending:
+            checkpoint()  # polled every 0.1 s: a signal is seen at once (runfolder.STOP)
+            done = {f for f in pending if f.done()}
+            if not done:
+                time.sleep(0.1)
+                continue
+            pending -= done
+            for fut in done:
+                try:
+                    row = fut.result()
+                except Exception as exc:  # the worker process died running it (or the cluster lost it)
+                    case = futures[fut]
+                    row = {"case": case["case"], **case["values"], "status": "failed"}
+                    row["error"] = (
+                        f"worker process died: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+                    )
+                    row["wall_time"] = None
+                finished += 1
+                yield row
+                if progress:
+                    progress(finished, len(todo))
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+            # workers stopped in the middle of a case could not clean up: their processes are gone now
+            from .runfolder import remove_dead_extractions
+
+            remove_dead_extractions()
 
 
 def read_rows(out_dir: Path) -> dict:

@@ -107,9 +107,10 @@ def test_injected_fault_stops_the_run_names_it_and_keeps_results(tmp_path, fault
 
 def test_instantiation_failure_is_named_and_frees_the_others(tmp_path, fault_fmus):
     sc = scenario.load(_scenario(tmp_path, fault_fmus["BrokenInstantiate"], "none"))
-    with pytest.raises(Exception) as info:
-        cosim.simulate(sc, out_dir=tmp_path / "out")
-    assert "fault: fmi2Instantiate returned failed" in str(info.value)
+    result = cosim.simulate(sc, out_dir=tmp_path / "out")
+    assert not result.complete and "fault: fmi2Instantiate returned failed" in result.error
+    run = json.loads((tmp_path / "out" / "metadata.json").read_text())["run"]
+    assert run["status"] == "failed" and "fmi2Instantiate" in run["error"]
     assert FmuSlave.live == []
     assert main(["run", str(sc.path), "--out", str(tmp_path / "o2"), "--quiet"]) == 1
 
