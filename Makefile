@@ -32,7 +32,7 @@ test: $(STAMP)
 
 # refresh the committed regression baseline on purpose (then commit tests/data with a reason)
 baseline: $(STAMP)
-	$(BIN)/pneucosim reference scenarios/paper-sine.toml --out runs/baseline --baseline tests/data
+	$(BIN)/pneucosim reference scenarios/paper-sine.toml --out runs/baseline --overwrite --baseline tests/data
 
 # re-resolve every dependency to its newest release allowed by pyproject.toml and pin the result
 lock:

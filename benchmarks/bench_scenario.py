@@ -51,8 +51,8 @@ def main(argv=None) -> int:
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, cmd in (
-            ("pneucosim run", ["run", a.scenario, "--out", f"{tmp}/run", "--quiet"]),
-            ("pneucosim reference", ["reference", a.scenario, "--out", f"{tmp}/ref"]),
+            ("pneucosim run", ["run", a.scenario, "--out", f"{tmp}/run", "--quiet", "--overwrite"]),
+            ("pneucosim reference", ["reference", a.scenario, "--out", f"{tmp}/ref", "--overwrite"]),
         ):
             samples = [measure(cmd) for _ in range(a.repeats)]
             walls, rss = [s[0] for s in samples], [s[1] for s in samples]
