@@ -33,9 +33,10 @@ def regress(
     tolerances = tolerances or reference.Tolerances()
     steps = sorted(steps, reverse=True)
     grid = steps[0]
-    base = scenario.with_changes(output_interval=grid, record=tuple(variables))
+    # (step and interval change together: every Scenario is valid, so no half-changed one may exist)
+    base = scenario.with_changes(output_interval=grid, step=grid, record=tuple(variables))
     t0 = time.perf_counter()
-    ref = reference.simulate(base.with_changes(step=grid), tolerances=tolerances)
+    ref = reference.simulate(base, tolerances=tolerances)
     ref_wall = time.perf_counter() - t0
     rows = []
     for h in steps:
@@ -143,8 +144,8 @@ def methods(scenario: Scenario, steps, *, variable: str = "plant.z_s", tolerance
     tolerances = tolerances or reference.Tolerances()
     steps = sorted(steps, reverse=True)
     grid = steps[0]
-    base = scenario.with_changes(output_interval=grid, record=(variable,), algorithm="jacobi")
-    ref = reference.simulate(base.with_changes(step=grid), tolerances=tolerances).signals[variable]
+    base = scenario.with_changes(output_interval=grid, step=grid, record=(variable,), algorithm="jacobi")
+    ref = reference.simulate(base, tolerances=tolerances).signals[variable]
     rows = []
 
     def measure(label, setting, sc):

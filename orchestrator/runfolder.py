@@ -171,6 +171,14 @@ class RunFolder:
     def __enter__(self):
         if not self.resume or self.overwrite:
             check_output_folder(self.path, self.argument, overwrite=self.overwrite)
+        else:  # a folder to resume: new, empty, or one that holds what this kind of command wrote
+            check_writable(self.path, self.argument, folder=True)
+            if self.path.is_dir() and any(self.path.iterdir()):
+                if not any((self.path / m).exists() for m in ("cases.jsonl", LOCK)):
+                    raise ScenarioError(
+                        self.argument,
+                        [f"{str(self.path)!r} is not empty and holds no {self.command} to resume"],
+                    )
         self.path.mkdir(parents=True, exist_ok=True)
         self._lock()
         if self.overwrite:

@@ -21,7 +21,7 @@ its value and what is allowed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 
 try:
@@ -68,63 +68,176 @@ DEFAULT_RECORD = (
 )
 
 
+def _key(toml: str, default=MISSING, *, factory=MISSING):
+    """A field read from the scenario file's key ``toml`` (``"section.key"``): the file's allowed keys are
+    derived from these, so the parser and the dataclass cannot drift apart."""
+    return field(default=default, default_factory=factory, metadata={"toml": toml})
+
+
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario. Times in s."""
+    """A validated scenario. Times in s. Constructing one validates it (``with_changes`` too): an invalid
+    scenario cannot exist, whichever way it was made."""
 
     path: Path
-    name: str
-    description: str
-    system: Path
-    start_time: float = 0.0
-    stop_time: float = 10.0
-    step: float = 1e-3
-    algorithm: str = "jacobi"
-    initial_exchange: str = "iterate"  #: "iterate" until feedthrough settles, or one "single-pass"
-    exchange: str = "simultaneous"  #: Jacobi: all outputs read, then all inputs set; or "connection-order"
-    time_grid: str = "nanoseconds"  #: t_n from integer nanoseconds, or "products" t0 + n*h (as fmpy counts)
-    extrapolation: str = "zoh"  #: inputs from the last 1, 2 or 3 communication points: zoh, linear, quadratic
-    extrapolate: dict = field(
-        default_factory=dict
-    )  #: "component.input" -> extrapolation, overriding the global
-    rates: dict = field(default_factory=dict)  #: component -> steps every ``rate`` base steps (multi-rate)
-    adaptive: dict = field(default_factory=lambda: dict(ADAPTIVE_KEYS))  #: error control of "adaptive"
-    step_timeout: float = 0.0
-    output_interval: float = 1e-3
-    record: tuple = DEFAULT_RECORD
-    parameters: dict = field(default_factory=dict)  #: component -> {parameter: value}
-    regress_steps: tuple = (4e-3, 2e-3, 1e-3, 5e-4)
-    regress_horizon: float | None = None  #: stop time for `regress` (None: the scenario's stop_time)
-    thresholds: dict = field(default_factory=dict)  #: "component.variable" -> max abs error
+    name: str = _key("name")
+    description: str = _key("description")
+    system: Path = _key("system")
+    start_time: float = _key("experiment.start_time", 0.0)
+    stop_time: float = _key("experiment.stop_time", 10.0)
+    step: float = _key("master.step", 1e-3)
+    algorithm: str = _key("master.algorithm", "jacobi")
+    #: "iterate" until feedthrough settles, or one "single-pass"
+    initial_exchange: str = _key("master.initial_exchange", "iterate")
+    #: Jacobi: all outputs read, then all inputs set; or "connection-order"
+    exchange: str = _key("master.exchange", "simultaneous")
+    #: t_n from integer nanoseconds, or "products" t0 + n*h (as fmpy counts)
+    time_grid: str = _key("master.time", "nanoseconds")
+    #: inputs from the last 1, 2 or 3 communication points: zoh, linear, quadratic
+    extrapolation: str = _key("master.extrapolation", "zoh")
+    #: "component.input" -> extrapolation, overriding the global
+    extrapolate: dict = _key("master.extrapolate", factory=dict)
+    #: component -> steps every ``rate`` base steps (multi-rate)
+    rates: dict = _key("master.rates", factory=dict)
+    #: error control of "adaptive"
+    adaptive: dict = _key("master.adaptive", factory=lambda: dict(ADAPTIVE_KEYS))
+    step_timeout: float = _key("master.step_timeout", 0.0)
+    output_interval: float = _key("output.interval", 1e-3)
+    record: tuple = _key("output.variables", DEFAULT_RECORD)
+    #: component -> {parameter: value}
+    parameters: dict = _key("parameters", factory=dict)
+    regress_steps: tuple = _key("regress.steps", (4e-3, 2e-3, 1e-3, 5e-4))
+    #: stop time for `regress` (None: the scenario's stop_time)
+    regress_horizon: float | None = _key("regress.horizon", None)
+    #: "component.variable" -> max abs error
+    thresholds: dict = _key("regress.thresholds", factory=dict)
+
+    def __post_init__(self):
+        problems = self.problems()
+        if problems:
+            raise ScenarioError(self.path, problems)
 
     @property
     def n_steps(self) -> int:
         return round((self.stop_time - self.start_time) / self.step)
 
     def with_changes(self, **changes) -> Scenario:
+        """A copy with ``changes``, validated like a file."""
         from dataclasses import replace
 
         return replace(self, **changes)
 
+    def problems(self) -> list[str]:
+        """Every problem of this scenario as a whole (values in range, timing, compatible master options)."""
+        return _value_problems(self) + _timing_problems(self) + _master_problems(self)
 
-_KEYS = {
-    "": {"name", "description", "system", "experiment", "master", "output", "parameters", "regress"},
-    "experiment": {"start_time", "stop_time"},
-    "master": {
-        "algorithm",
-        "step",
-        "step_timeout",
-        "initial_exchange",
-        "exchange",
-        "time",
-        "extrapolation",
-        "extrapolate",
-        "rates",
-        "adaptive",
-    },
-    "output": {"interval", "variables"},
-    "regress": {"steps", "horizon", "thresholds"},
-}
+
+def _toml(name: str) -> str:
+    return Scenario.__dataclass_fields__[name].metadata["toml"]
+
+
+def _allowed_keys() -> dict[str, set]:
+    """Section -> its allowed keys, from the ``toml`` names of ``Scenario``'s fields."""
+    keys: dict[str, set] = {"": set()}
+    for f in fields(Scenario):
+        toml = f.metadata.get("toml")
+        if toml:
+            section, _, key = toml.rpartition(".")
+            keys.setdefault(section, set()).add(key)
+            if section:
+                keys[""].add(section)
+    return keys
+
+
+_NUMBERS = (
+    ("start_time", "finite"),
+    ("stop_time", "positive"),
+    ("step", "positive"),
+    ("step_timeout", "nonneg"),
+    ("output_interval", "positive"),
+)
+_CHOICES = (
+    ("algorithm", ALGORITHMS),
+    ("initial_exchange", INITIAL_EXCHANGE),
+    ("exchange", EXCHANGES),
+    ("time_grid", TIME_GRIDS),
+    ("extrapolation", EXTRAPOLATIONS),
+)
+
+
+def _value_problems(sc: Scenario) -> list[str]:
+    problems = []
+    for name, rule in _NUMBERS:
+        v = getattr(sc, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            problems.append(f"{_toml(name)} = {v!r}: must be a finite number")
+        elif (rule == "positive" and not v > 0) or (rule == "nonneg" and not v >= 0):
+            problems.append(f"{_toml(name)} = {v!r}: must be {'> 0' if rule == 'positive' else '>= 0'}")
+    for name, allowed in _CHOICES:
+        if getattr(sc, name) not in allowed:
+            problems.append(f"{_toml(name)} = {getattr(sc, name)!r}: must be one of {', '.join(allowed)}")
+    if not sc.record or not all(isinstance(v, str) and v.count(".") == 1 for v in sc.record):
+        problems.append(f'output.variables = {sc.record!r}: must be a non-empty list of "component.variable"')
+    return problems
+
+
+def _timing_problems(sc: Scenario) -> list[str]:
+    numbers = (sc.start_time, sc.stop_time, sc.step, sc.output_interval)
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in numbers):
+        return []  # reported by _value_problems
+    if not (sc.step > 0 and sc.output_interval > 0):
+        return []
+    problems = []
+    start, stop, step = sc.start_time, sc.stop_time, sc.step
+    if stop <= start:
+        problems.append(f"experiment.stop_time = {stop!r}: must exceed start_time = {start!r}")
+    elif not _is_multiple(stop - start, step):
+        problems.append(
+            f"master.step = {step!r}: must divide stop_time - start_time = {stop - start!r} into whole steps"
+        )
+    if not _is_multiple(sc.output_interval, step):
+        problems.append(
+            f"output.interval = {sc.output_interval!r}: must be a whole multiple of master.step = {step!r}"
+        )
+    for k, v in sc.rates.items():
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 10**6:
+            problems.append(f"master.rates.{k} = {v!r}: must be an integer >= 1 (steps of master.step)")
+        elif stop > start and (round((stop - start) / step) % v) != 0:
+            problems.append(
+                f"master.rates.{k} = {v!r}: must divide the number of steps {round((stop - start) / step)}"
+            )
+    return problems
+
+
+def _master_problems(sc: Scenario) -> list[str]:
+    """The compatibility rules of the master's options."""
+    problems = []
+    alg, single_rate = sc.algorithm, not sc.rates
+    if alg == "gauss-seidel" and (not single_rate or sc.extrapolation != "zoh" or sc.extrapolate):
+        problems.append(
+            'master.algorithm = \'gauss-seidel\': multi-rate and extrapolation need "jacobi" or "adaptive"'
+        )
+    if sc.exchange == "connection-order" and (
+        alg != "jacobi" or not single_rate or sc.extrapolate or sc.extrapolation != "zoh"
+    ):
+        problems.append(
+            "master.exchange = 'connection-order': only for single-rate \"jacobi\" with zero-order hold"
+        )
+    if sc.time_grid == "products" and (alg == "adaptive" or not single_rate):
+        problems.append(
+            'master.time = \'products\': only for a fixed single-rate step ("jacobi", "gauss-seidel")'
+        )
+    if alg == "adaptive" and not single_rate:
+        problems.append("master.algorithm = 'adaptive': multi-rate is not combined with the adaptive step")
+    ad = sc.adaptive
+    if set(ad) == set(ADAPTIVE_KEYS) and all(isinstance(v, (int, float)) for v in ad.values()):
+        if ad["h_min"] > ad["h_max"]:
+            problems.append(
+                f"master.adaptive.h_min = {ad['h_min']!r}: must not exceed h_max = {ad['h_max']!r}"
+            )
+        if not ad["safety"] < 1.0:
+            problems.append(f"master.adaptive.safety = {ad['safety']!r}: must be < 1")
+    return problems
 
 
 def _number(problems, where, value, *, positive=False, nonneg=False):
@@ -177,7 +290,7 @@ def from_dict(data: dict, path: Path) -> Scenario:
     """Validate a parsed scenario table (``path`` resolves the system file and names the file in errors)."""
     path = Path(path)
     problems: list[str] = []
-    for section, allowed in _KEYS.items():
+    for section, allowed in _allowed_keys().items():
         table = data if section == "" else data.get(section, {})
         if not isinstance(table, dict):
             problems.append(f"[{section}] = {table!r}: must be a table")
@@ -222,20 +335,6 @@ def from_dict(data: dict, path: Path) -> Scenario:
             v = _number(problems, f"{section}.{key}", t[key], **opts)
             if v is not None:
                 kw[target] = v
-    start, stop = kw.get("start_time", 0.0), kw.get("stop_time", 10.0)
-    step = kw.get("step", 1e-3)
-    if stop <= start:
-        problems.append(f"experiment.stop_time = {stop!r}: must exceed start_time = {start!r}")
-    elif "step" in kw or "stop_time" in kw or "start_time" in kw:
-        if not _is_multiple(stop - start, step):
-            problems.append(
-                f"master.step = {step!r}: must divide stop_time - start_time = {stop - start!r} into "
-                f"whole steps"
-            )
-    if "output_interval" in kw and not _is_multiple(kw["output_interval"], step):
-        problems.append(
-            f"output.interval = {kw['output_interval']!r}: must be a whole multiple of master.step = {step!r}"
-        )
     for key, allowed in (
         ("algorithm", ALGORITHMS),
         ("initial_exchange", INITIAL_EXCHANGE),
@@ -266,15 +365,7 @@ def from_dict(data: dict, path: Path) -> Scenario:
             f"master.rates = {rates!r}: must be a table of component = integer multiple of master.step"
         )
     else:
-        for k, v in rates.items():
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 10**6:
-                problems.append(f"master.rates.{k} = {v!r}: must be an integer >= 1 (steps of master.step)")
-            elif (round((stop - start) / step) % v) != 0:
-                problems.append(
-                    f"master.rates.{k} = {v!r}: must divide the number of steps "
-                    f"{round((stop - start) / step)}"
-                )
-        kw["rates"] = dict(rates)
+        kw["rates"] = dict(rates)  # each rate is checked with the timing (Scenario.problems)
     ad = master.get("adaptive", {})
     if not isinstance(ad, dict):
         problems.append(f"master.adaptive = {ad!r}: must be a table ({', '.join(ADAPTIVE_KEYS)})")
@@ -287,32 +378,7 @@ def from_dict(data: dict, path: Path) -> Scenario:
                 val = _number(problems, f"master.adaptive.{k}", v, positive=True)
                 if val is not None:
                     merged[k] = val
-        if merged["h_min"] > merged["h_max"]:
-            problems.append(
-                f"master.adaptive.h_min = {merged['h_min']!r}: must not exceed h_max = {merged['h_max']!r}"
-            )
-        if not merged["safety"] < 1.0:
-            problems.append(f"master.adaptive.safety = {merged['safety']!r}: must be < 1")
         kw["adaptive"] = merged
-    alg = kw.get("algorithm", "jacobi")
-    if alg == "gauss-seidel" and (
-        kw.get("rates") or kw.get("extrapolation", "zoh") != "zoh" or kw.get("extrapolate")
-    ):
-        problems.append(
-            'master.algorithm = \'gauss-seidel\': multi-rate and extrapolation need "jacobi" or "adaptive"'
-        )
-    if kw.get("exchange") == "connection-order" and (
-        alg != "jacobi" or kw.get("rates") or kw.get("extrapolate") or kw.get("extrapolation", "zoh") != "zoh"
-    ):
-        problems.append(
-            "master.exchange = 'connection-order': only for single-rate \"jacobi\" with zero-order hold"
-        )
-    if kw.get("time_grid") == "products" and (alg == "adaptive" or kw.get("rates")):
-        problems.append(
-            'master.time = \'products\': only for a fixed single-rate step ("jacobi", "gauss-seidel")'
-        )
-    if alg == "adaptive" and kw.get("rates"):
-        problems.append("master.algorithm = 'adaptive': multi-rate is not combined with the adaptive step")
     if "variables" in out:
         variables = out["variables"]
         if (
@@ -365,6 +431,10 @@ def from_dict(data: dict, path: Path) -> Scenario:
                 problems.append(f"parameters.{comp}.{k} = {v!r}: must be finite")
         clean[comp] = dict(values)
     kw["parameters"] = clean
+    try:  # the scenario as a whole (timing, compatible options): checked by Scenario itself
+        sc = Scenario(path=path, name=name, description=description, system=system_path, **kw)
+    except ScenarioError as exc:
+        problems += exc.problems
     if problems:
         raise ScenarioError(path, problems)
-    return Scenario(path=path, name=name, description=description, system=system_path, **kw)
+    return sc

@@ -32,7 +32,7 @@ import math
 import os
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -46,29 +46,35 @@ from .errors import ScenarioError
 
 MODES = ("grid", "monte-carlo", "both")
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
-_TOP = {"base", "mode", "samples", "seed", "stop_time", "metrics", "axis"}
-_AXIS = {"name", "parameter", "values", "range", "distribution"}
+
+
+def _keys(*toml: str):
+    """The sweep file's keys a field is read from: the allowed keys are derived from the fields."""
+    return {"toml": toml}
 
 
 @dataclass(frozen=True)
 class Axis:
-    name: str
-    component: str
-    parameter: str
-    values: tuple | None = None  #: grid values
-    distribution: dict | None = None  #: Monte Carlo distribution
+    name: str = field(metadata=_keys("name"))
+    #: ``parameter = "component.parameter"`` gives both
+    component: str = field(metadata=_keys("parameter"))
+    parameter: str = field(metadata=_keys("parameter"))
+    #: grid values, listed or as ``range = [start, stop, count]``
+    values: tuple | None = field(default=None, metadata=_keys("values", "range"))
+    #: Monte Carlo distribution
+    distribution: dict | None = field(default=None, metadata=_keys("distribution"))
 
 
 @dataclass(frozen=True)
 class Sweep:
     path: Path
-    base: Path
-    mode: str
-    samples: int
-    seed: int
-    stop_time: float | None
-    metrics: tuple
-    axes: tuple = field(default_factory=tuple)
+    base: Path = field(metadata=_keys("base"))
+    mode: str = field(metadata=_keys("mode"))
+    samples: int = field(metadata=_keys("samples"))
+    seed: int = field(metadata=_keys("seed"))
+    stop_time: float | None = field(metadata=_keys("stop_time"))
+    metrics: tuple = field(metadata=_keys("metrics"))
+    axes: tuple = field(default_factory=tuple, metadata=_keys("axis"))
 
     def cases(self) -> list[dict]:
         """Every case: ``{"case": id, "values": {axis: value}}``; the id hashes the values (stable for resume)."""
@@ -102,6 +108,13 @@ class Sweep:
                 key = json.dumps(values, sort_keys=True)
                 cases.append({"case": hashlib.sha256(key.encode()).hexdigest()[:12], "values": values})
         return cases
+
+
+def _file_keys(cls) -> set:
+    return {k for f in fields(cls) for k in f.metadata.get("toml", ())}
+
+
+_TOP, _AXIS = _file_keys(Sweep), _file_keys(Axis)
 
 
 def load(path) -> Sweep:

@@ -328,3 +328,15 @@ def test_a_sweep_interrupted_three_times_ends_equal_to_an_uninterrupted_one(tmp_
     assert table(out) == table(tmp_path / "whole")
     cases = [r["case"] for r in _cases(out)]
     assert len(cases) == len(set(cases)) == 6
+
+
+def test_a_sweep_never_writes_into_a_folder_that_holds_something_else(tmp_path, capsys):
+    _short(tmp_path)
+    path = tmp_path / "sweep.toml"
+    path.write_text(SWEEP)
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "thesis.tex").write_text("do not touch")
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
+    assert "holds no sweep to resume" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["thesis.tex"]
