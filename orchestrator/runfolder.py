@@ -160,8 +160,6 @@ class RunFolder:
         self.path = Path(path)
         self.command, self.argument = command, argument
         self.overwrite, self.resume = overwrite, resume
-        #: how the command ended, if it says so before leaving ("complete", "failed"); else from the exception
-        self.status = None
         self._locked = False
 
     @property
@@ -220,7 +218,7 @@ class RunFolder:
         elif exc is not None:
             status = "failed"
         else:
-            status = self.status or "complete"
+            status = "complete"
         run = {**run, **self._run(status)}
         if exc is not None:
             run["error"] = str(exc) or type(exc).__name__
