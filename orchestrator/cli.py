@@ -410,7 +410,9 @@ def entry() -> None:
     chunks") once numpy was imported inside it; the work is done and written by then, so the process ends
     with ``os._exit`` and the command's own exit status.
     """
-    code = main()
+    with STOP:  # held from here to the exit, so that no signal finds the default handler back
+        code = main()
+        STOP.ignore_from_now()
     fmi = sys.modules.get("pneucosim.orchestrator.fmi")
     if fmi is not None and fmi._next_env:
         sys.stdout.flush()

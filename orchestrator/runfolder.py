@@ -59,6 +59,7 @@ class StopFlag:
     def __init__(self):
         self.signum = None
         self._old = {}
+        self._depth = 0  #: nested uses share one activation (the console entry holds it around main)
 
     @property
     def requested(self) -> bool:
@@ -70,6 +71,9 @@ class StopFlag:
                 raise Interrupted(signum)
             self.signum = signum
 
+        self._depth += 1
+        if self._depth > 1:
+            return self
         self.signum = None
         for s in SIGNALS:
             try:
@@ -79,9 +83,17 @@ class StopFlag:
         return self
 
     def __exit__(self, *exc):
+        self._depth -= 1
+        if self._depth:
+            return
         for s, old in self._old.items():
             signal.signal(s, old)
         self._old = {}
+
+    def ignore_from_now(self) -> None:
+        """The work is over: a later signal changes nothing, so leaving restores "ignore", not the default
+        (which would kill the process in its last instants, after a complete run)."""
+        self._old = {s: signal.SIG_IGN for s in self._old}
 
     def __call__(self) -> bool:
         return self.requested
