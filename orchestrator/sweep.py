@@ -461,8 +461,6 @@ def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
     import dask
     from dask.distributed import Client, LocalCluster
 
-    from .runfolder import checkpoint
-
     p = payload(sweep)
     cluster = None
     if scheduler:
@@ -475,8 +473,11 @@ def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
                 "--scheduler", [f"{scheduler!r}: no Dask scheduler answers there ({exc})"]
             ) from exc
     else:
-        # a case that kills its worker is data: fail its task at the first death instead of killing more
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        # a case that kills its worker is data: fail its task at the first death instead of killing more.
+        # A worker holds only the task it runs (saturation 1.0), so the death is blamed on that case alone
+        # and not on the cases queued behind it.
+        config = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
+        with dask.config.set(config):
             cluster = LocalCluster(
                 n_workers=workers or os.cpu_count() or 1,
                 threads_per_worker=1,
@@ -485,42 +486,7 @@ def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
             )
         client = Client(cluster)
     try:
-        remote = client.scatter(p, broadcast=True)
-        futures = {
-            client.submit(
-                run_case,
-                remote,
-                c,
-                _axes(sweep),
-                list(sweep.metrics),
-                sweep.stop_time,
-                key=f"case-{c['case']}",
-                pure=False,
-            ): c
-            for c in todo
-        }
-        pending, finished = set(futures), 0
-        while pending:
-            checkpoint()  # polled every 0.1 s: a signal is seen at once (runfolder.STOP)
-            done = {f for f in pending if f.done()}
-            if not done:
-                time.sleep(0.1)
-                continue
-            pending -= done
-            for fut in done:
-                try:
-                    row = fut.result()
-                except Exception as exc:  # the worker process died running it (or the cluster lost it)
-                    case = futures[fut]
-                    row = {"case": case["case"], **case["values"], "status": "failed"}
-                    row["error"] = (
-                        f"worker process died: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
-                    )
-                    row["wall_time"] = None
-                finished += 1
-                yield row
-                if progress:
-                    progress(finished, len(todo))
+        yield from _gather_rows(client, sweep, todo, p, progress)
     finally:
         client.close()
         if cluster is not None:
@@ -529,6 +495,73 @@ def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
             from .runfolder import remove_dead_extractions
 
             remove_dead_extractions()
+
+
+#: how often a case lost with a worker it did not kill (a finished result or the scattered inputs went
+#: down with the process another case killed) is run again before it is recorded as failed
+LOST_CASE_RETRIES = 3
+
+
+def _gather_rows(client, sweep: Sweep, todo: list, p: dict, progress):
+    """Run ``todo`` on the cluster, yield each row as its task ends.
+
+    No more cases are handed out than the cluster has worker threads: a worker then holds only the case it
+    runs, and when it dies (``KilledWorker``) that case alone is to blame. Any other loss -- a finished
+    result or the scattered inputs gone down with a process another case killed -- is the cluster's, and
+    the case runs again (at most ``LOST_CASE_RETRIES`` times).
+    """
+    from dask.distributed import KilledWorker, wait
+
+    from .runfolder import checkpoint
+
+    state = {"remote": None}
+
+    def submit(case, attempt):
+        # a dict scatters as one future per value; any of them lost (with the only worker holding it)
+        # means scattering again
+        if state["remote"] is None or any(f.status != "finished" for f in state["remote"].values()):
+            state["remote"] = client.scatter(p, broadcast=True)
+        fut = client.submit(
+            run_case,
+            state["remote"],
+            case,
+            _axes(sweep),
+            list(sweep.metrics),
+            sweep.stop_time,
+            key=f"case-{case['case']}-{attempt}",
+            pure=False,
+        )
+        running[fut] = (case, attempt)
+
+    waiting = [(c, 0) for c in reversed(todo)]  # popped from the end: in sweep order
+    running: dict = {}
+    finished = 0
+    while waiting or running:
+        checkpoint()  # at least every 0.1 s: a signal is seen at once (runfolder.STOP)
+        slots = max(1, sum(client.nthreads().values()))
+        while waiting and len(running) < slots:
+            submit(*waiting.pop())
+        try:
+            wait(list(running), timeout=0.1, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            pass
+        for fut in [f for f in running if f.done()]:
+            case, attempt = running.pop(fut)
+            try:
+                row = fut.result()
+            except Exception as exc:
+                if not isinstance(exc, KilledWorker) and attempt < LOST_CASE_RETRIES:
+                    waiting.append((case, attempt + 1))
+                    continue
+                row = {"case": case["case"], **case["values"], "status": "failed"}
+                row["error"] = (
+                    f"worker process died: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+                )
+                row["wall_time"] = None
+            finished += 1
+            yield row
+            if progress:
+                progress(finished, len(todo))
 
 
 def read_rows(out_dir: Path) -> dict:

@@ -234,20 +234,28 @@ def test_a_case_that_kills_its_worker_is_recorded_and_the_sweep_goes_on(tmp_path
     path.write_text(
         f'base = "{base.name}"\nmode = "grid"\nmetrics = ["rms_acceleration"]\n\n'
         '[[axis]]\nname = "mode"\nparameter = "fault.mode"\nvalues = ["none", "exit"]\n'
+        '[[axis]]\nname = "at"\nparameter = "fault.at"\nvalues = [0.02, 0.05]\n'
     )
     out = tmp_path / "out"
     argv = ["sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]
     assert main(argv) == 0
-    rows = {r["mode"]: r for r in _cases(out)}
-    assert rows["none"]["status"] == "ok"
-    assert rows["exit"]["status"] == "failed" and "worker process died" in rows["exit"]["error"]
-    assert (out / "sweep.csv").read_text().count("\n") == 3
+    # the cases that finished on a worker another case then killed (their results, the scattered inputs
+    # lost with it) ran again: only the cases that kill their worker are failures
+    status = sorted((r["mode"], r["at"], r["status"]) for r in _cases(out))
+    assert status == [
+        ("exit", 0.02, "failed"),
+        ("exit", 0.05, "failed"),
+        ("none", 0.02, "ok"),
+        ("none", 0.05, "ok"),
+    ]
+    assert all("worker process died: KilledWorker" in r["error"] for r in _cases(out) if r["mode"] == "exit")
+    assert (out / "sweep.csv").read_text().count("\n") == 5
     before = _cases(out)
     assert main(argv) == 0
     assert _cases(out) == before  # a resume does not run it again
     assert main([*argv, "--retry-failed"]) == 0
     again = _cases(out)
-    assert [r["status"] for r in again if r["mode"] == "exit"] == ["failed"] and len(again) == 2
+    assert [r["status"] for r in again if r["mode"] == "exit"] == ["failed"] * 2 and len(again) == 4
 
 
 def test_a_sweep_axis_that_names_nothing_is_refused_before_any_case(tmp_path, capsys):
