@@ -4,17 +4,23 @@
 ``gains.max_internal_step``, the measurement held (zero-order hold, as a sampled controller sees it).
 PPF-bound violations and the ``theta_G`` guard are evaluated at the start of every sub-step and counted,
 never hidden.
+
+``advance``, ``outputs`` and ``continuous`` run in the compiled kernels (``fmus/native``) where they load
+and in the Python below otherwise: the same bits either way. Where the kernel reports a failure (a
+non-finite state), the step is redone in Python, which raises with the full message.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
+from ..fmus import native
 from ..fmus.integrators import rk4_step, substeps
 from ..fmus.validation import StateError
 from . import baselines, fuzzy, ppf, proposed
-from .params import ControllerGains
+from .params import VARIANTS, ControllerGains
 
 #: names of ``outputs(...)``, in order
 DIAGNOSTICS = (
@@ -45,6 +51,31 @@ class ControllerState:
     ppf_violation_time: float = 0.0  #: time spent outside the PPF bounds [s]
     guard_active: int = 0  #: sub-steps that started with theta_G^T S_G below its guard
     guard_active_time: float = 0.0  #: time with the guard active [s]
+
+
+def kernel(g: ControllerGains):
+    """``(library, variant code, gains array, number of states)`` for ``g``, or None for the Python path."""
+    garr = native.params_array(g, "gains", lambda g: (g.g3_nominal, g.ppf_offset))
+    if garr is None:
+        return None
+    n = {"proposed": proposed.N_STATES, "back_cfc": baselines.CFC_STATES}.get(g.variant, 0)
+    return native.library(), VARIANTS.index(g.variant), garr, n
+
+
+def _advance_native(k, state: ControllerState, y, t: float, dt: float):
+    lib, code, garr, n = k
+    x = native.doubles(state.x)
+    counts, h = (ctypes.c_long * 2)(), ctypes.c_double()
+    if lib.pnc_controller_advance(code, garr, x, native.doubles(y), t, dt, counts, ctypes.byref(h)):
+        return None
+    nv, ng, h = counts[0], counts[1], h.value
+    return ControllerState(
+        tuple(x[:n]),
+        state.ppf_violations + nv,
+        state.ppf_violation_time + nv * h,
+        state.guard_active + ng,
+        state.guard_active_time + ng * h,
+    )
 
 
 def init(gains: ControllerGains, y=(0.0, 0.0, 0.0, 0.0, 0.0), t: float = 0.0) -> ControllerState:
@@ -79,6 +110,14 @@ def continuous(x, y, t: float, g: ControllerGains):
     Used by the monolithic reference, which integrates it together with the plant; ``step`` integrates the
     same derivatives with ``y`` held.
     """
+    k = kernel(g)
+    if k is not None:
+        lib, code, garr, n = k
+        u, dx = ctypes.c_double(), (ctypes.c_double * max(1, n))()
+        lib.pnc_controller_continuous(
+            code, garr, native.doubles(x), native.doubles(y), t, ctypes.byref(u), dx
+        )
+        return u.value, dx[:n]
     v = g.variant
     if v == "proposed":
         law = proposed.Law(x, y[0], t, g)
@@ -93,6 +132,11 @@ def continuous(x, y, t: float, g: ControllerGains):
 
 def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGains) -> ControllerState:
     """Advance the controller from ``t`` over ``dt`` with ``y`` held (RK4 sub-steps); the new state."""
+    k = kernel(gains)
+    if k is not None:
+        new = _advance_native(k, state, y, t, dt)
+        if new is not None:
+            return new
     n = substeps(dt, gains.max_internal_step)
     h = dt / n
     v = gains.variant
@@ -126,11 +170,25 @@ def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGai
 def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains):
     """Advance the controller from ``t`` over ``dt`` with ``y`` held; return ``(u(t + dt), new_state)``."""
     new = advance(state, y, t, dt, gains)
+    if kernel(gains) is not None:
+        return outputs(new, y, t + dt, gains)[0], new
     return _command(new, y, t + dt, gains)[0], new
 
 
 def outputs(state: ControllerState, y, t: float, g: ControllerGains) -> list[float]:
     """Diagnostics in the order of ``DIAGNOSTICS`` at time ``t`` for measurement ``y``."""
+    k = kernel(g)
+    if k is not None:
+        lib, code, garr, _ = k
+        out = (ctypes.c_double * 11)()
+        lib.pnc_controller_outputs(code, garr, native.doubles(state.x), native.doubles(y), t, out)
+        return [
+            *out,
+            float(state.ppf_violations),
+            state.ppf_violation_time,
+            float(state.guard_active),
+            state.guard_active_time,
+        ]
     u, _, _, law = _command(state, y, t, g)
     lam = ppf.bound(t, g.lambda_0, g.lambda_inf, g.gamma)[0]
     if law is not None:

@@ -32,7 +32,7 @@ from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import tostring
 
-from . import documentation
+from . import documentation, native
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_OUT = ROOT / "fmus" / "build"
@@ -75,6 +75,8 @@ class FmuSpec:
     modules: tuple[str, ...]
     #: Python packages the host must provide besides the standard library
     needs: tuple[str, ...] = ()
+    #: bundles the compiled model kernels (``fmus/native``) for the build platform
+    native: bool = False
 
     def sources(self) -> list[Path]:
         return [ROOT / m for m in (self.wrapper, *self.modules)]
@@ -92,18 +94,21 @@ CONTROLLER_MODULES = (
     "core",
 )
 _BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py")
+_NATIVE = ("fmus/native/__init__.py", "fmus/native/kernels.c")
 FMUS = (
     FmuSpec(
         "PneumaticQuarterCar",
         "fmus/pneumatic_quarter_car_fmu.py",
-        _BASE + ("fmus/integrators.py", "fmus/plant.py"),
+        _BASE + _NATIVE + ("fmus/integrators.py", "fmus/plant.py"),
+        native=True,
     ),
     FmuSpec("ProportionalValve", "fmus/proportional_valve_fmu.py", _BASE + ("fmus/valve.py",)),
     FmuSpec("RoadProfile", "fmus/road_profile_fmu.py", _BASE + ("fmus/road.py",), needs=("numpy",)),
     FmuSpec(
         "AdaptiveFuzzyController",
         "fmus/adaptive_fuzzy_controller_fmu.py",
-        _BASE + ("fmus/integrators.py",) + tuple(f"controller/{m}.py" for m in CONTROLLER_MODULES),
+        _BASE + _NATIVE + ("fmus/integrators.py",) + tuple(f"controller/{m}.py" for m in CONTROLLER_MODULES),
+        native=True,
     ),
 )
 
@@ -124,7 +129,29 @@ def _bundle(spec: FmuSpec) -> dict[str, bytes]:
     for name in PYTHONFMU_RUNTIME:
         files[f"_pythonfmu/{name}.py"] = (runtime / f"{name}.py").read_bytes()
     files["_pythonfmu/__init__.py"] = PYTHONFMU_INIT.encode()
+    if spec.native:
+        lib = _kernel_library()
+        if lib is not None:
+            files[f"fmus/native/{native.platform_tag()}/{lib.name}"] = lib.read_bytes()
     return files
+
+
+def _kernel_library() -> Path | None:
+    """The compiled kernels for this platform, or None (with a warning) where they cannot be compiled:
+    the FMUs then compute in Python, with the same results, slower."""
+    try:
+        return native.locate()
+    except native.KernelError as exc:
+        if not _warned:
+            _warned.append(True)
+            print(
+                f"warning: FMUs built without compiled kernels (they will run in Python): {exc}",
+                file=sys.stderr,
+            )
+        return None
+
+
+_warned: list = []
 
 
 def _digest(spec: FmuSpec) -> str:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from . import native
 from .integrators import rk4, substeps
 from .validation import ParameterError, StateError, check_fields, param, require
 
@@ -199,7 +200,17 @@ def outputs(t: float, x, u, p: PlantParams) -> list[float]:
 
 
 def advance(t: float, x, dt: float, u, p: PlantParams) -> list[float]:
-    """Advance the plant over one communication step with inputs held; checks the state afterwards."""
+    """Advance the plant over one communication step with inputs held; checks the state afterwards.
+
+    In the compiled kernel where it loads (the same bits); a step it cannot finish (the bellow collapsed
+    inside a sub-step) is redone here, which raises with the full message."""
+    arr = native.params_array(p, "plant")
+    if arr is not None:
+        xs = native.doubles(x)
+        if native.library().pnc_plant_advance(arr, t, xs, dt, native.doubles(u)) == 0:
+            x_new = xs[:5]
+            check_state(t + dt, x_new, p)
+            return x_new
     x_new = rk4(rhs, t, x, dt, substeps(dt, p.max_internal_step), u, p)
     check_state(t + dt, x_new, p)
     return x_new

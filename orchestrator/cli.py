@@ -11,6 +11,7 @@ import os
 import sys
 from pathlib import Path
 
+from ..fmus import native
 from ..fmus.validation import ParameterError
 from .errors import CosimError, FmuRefused, ScenarioError
 from .runfolder import STOP, Interrupted, RunFolder, check_writable, checkpoint
@@ -385,11 +386,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
     try:
+        native.mode()  # a PNEUCOSIM_KERNELS the kernels do not know is refused before any work
         with STOP:  # signals ask to stop; a command stops at its next safe point (runfolder.py)
             code = args.func(args)
             checkpoint()  # a signal at the very end still says so in the exit status
             return code
-    except (ScenarioError, ParameterError, FmuRefused) as exc:
+    except (ScenarioError, ParameterError, FmuRefused, native.KernelError) as exc:
         print(f"pneucosim: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except CosimError as exc:

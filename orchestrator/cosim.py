@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fmus import native
 from . import models
 from .errors import CosimError, ScenarioError
 from .fmi import FmuSlave, check_archive
@@ -50,6 +51,8 @@ def versions() -> dict:
         "fmpy": fmpy.__version__,
         "machine": platform.machine(),
         "system": platform.system(),
+        # this process's model kernels (the reference, in-process runs); each FMU loads those it bundles
+        "kernels": native.describe(),
     }
     try:
         from importlib.metadata import version

@@ -23,7 +23,7 @@ from scipy.integrate import solve_ivp
 
 from .. import controller as ctl
 from ..controller import core
-from ..fmus import plant, road, valve
+from ..fmus import native, plant, road, valve
 from .cosim import RunResult, load_system, versions
 from .errors import ScenarioError
 from .runfolder import checkpoint, write_json
@@ -59,6 +59,13 @@ class ClosedLoop:
         self.road = road.Road(rp)
         self.roles = roles  #: role -> component name
         self.calls = 0
+        #: the compiled right-hand side (fmus/native, the same bits), or None for the Python one
+        self._native = None
+        k = core.kernel(g)
+        if k is not None:
+            lib, code, garr, _ = k
+            parrays = (native.params_array(pp, "plant"), native.params_array(vp, "valve"), garr)
+            self._native = (lib.pnc_loop_rhs, code, *parrays)
 
     def measurement(self, t, xp):
         m_s = plant.sprung_mass(t, self.pp)
@@ -67,6 +74,17 @@ class ClosedLoop:
     def rhs(self, t, X):
         self.calls += 1
         checkpoint()  # a signal ends the solve here (solve_ivp has no other hook)
+        if self._native is not None:
+            f, code, parr, varr, garr = self._native
+            X = np.ascontiguousarray(X, dtype=float)
+            dX = np.empty_like(X)
+            z_r, zdot_r = self.road(t)
+            if f(code, parr, varr, garr, t, X.ctypes.data, z_r, zdot_r, dX.ctypes.data) == 0:
+                return dX
+        return self.python_rhs(t, X)
+
+    def python_rhs(self, t, X):
+        """``rhs`` in the Python modules (the specification; also where the kernel reports a failure)."""
         xp = X[:5]
         v = X[5]
         xc = X[6:]

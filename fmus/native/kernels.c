@@ -1,0 +1,498 @@
+/* pneucosim's model kernels in C: the same arithmetic as the Python modules, operation for operation.
+ *
+ * The Python modules (fmus/plant.py, fmus/valve.py, the controller package, fmus/integrators.py) are the
+ * specification; every function here names the one it mirrors. To give the same bits, every expression
+ * keeps the Python one's order of operations and its parenthesisation, and the library is compiled with
+ * -ffp-contract=off (no fused multiply-add) and without -ffast-math (no reassociation). exp, log, sin, erf
+ * and sqrt are the C library's, which CPython's math module calls too.
+ *
+ * Parameters arrive as flat arrays of doubles in the order of the Python dataclass fields (the loader in
+ * __init__.py checks the sizes against pnc_*_size()). Every function returns 0 on success; a nonzero code
+ * asks the caller to redo the step in Python, which raises the exception with its full message.
+ */
+#include <math.h>
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846 /* the double of Python's math.pi */
+#endif
+
+/* ---- parameters ---------------------------------------------------------------------------------- */
+
+typedef struct { /* controller/params.py ControllerGains, numeric fields in order, then two properties */
+    double k1, k2, k3, a1, a2, a3, varpi1, varpi2, varpi3, rho_m, o_m, varsigma2, varsigma3, varsigmaG;
+    double omega2, omega3, omegaG, lambda_0, lambda_inf, gamma, tau_min, tau_max, s_x1, s_x2, s_x5;
+    double guard_fraction, ppf_margin, m_s0, m_u, k_s, c_a, k_st, c_at, z_as0, kappa, R, T, q_as, g;
+    double max_internal_step;
+    double g3_nominal, ppf_offset;
+} Gains;
+
+typedef struct { /* fmus/plant.py PlantParams, numeric fields in order (pressure_init left out) */
+    double m_s0, dm_s, omega_m, m_u, k_s, c_a, k_st, c_at, z_M, z_as0, A_as, R, kappa, T, g, P_atm;
+    double z_s_init, zdot_s_init, z_u_init, zdot_u_init, P_init, max_internal_step;
+} Plant;
+
+typedef struct { /* fmus/valve.py ValveParams, in order */
+    double u_L, k_a, k_b, q_a, q_b, q_as, P_s, P_atm, dP_fade, tau;
+} Valve;
+
+int pnc_gains_size(void) { return (int)(sizeof(Gains) / sizeof(double)); }
+int pnc_plant_size(void) { return (int)(sizeof(Plant) / sizeof(double)); }
+int pnc_valve_size(void) { return (int)(sizeof(Valve) / sizeof(double)); }
+
+enum { PROPOSED = 0, PASSIVE = 1, BACKSTEPPING = 2, BACK_CFC = 3, BACK_PPF = 4 };
+enum { N_PROPOSED = 51, N_CFC = 7, MAX_STATES = 51 };
+
+/* ---- fmus/integrators.py ------------------------------------------------------------------------- */
+
+static int substeps(double dt, double max_step)
+{
+    double n = ceil(dt / max_step - 1e-9);
+    return n < 1.0 ? 1 : (int)n;
+}
+
+/* ---- controller/ppf.py ---------------------------------------------------------------------------- */
+
+static void ppf_bound(double t, const Gains *g, double lam[4])
+{
+    double a = (g->lambda_0 - g->lambda_inf) * exp(-g->gamma * t);
+    lam[0] = a + g->lambda_inf;
+    lam[1] = -g->gamma * a;
+    lam[2] = g->gamma * g->gamma * a;
+    lam[3] = -g->gamma * g->gamma * g->gamma * a;
+}
+
+static double clamp_phi(double phi, const Gains *g, int *violated)
+{
+    double lo = -g->tau_min + g->ppf_margin, hi = g->tau_max - g->ppf_margin;
+    if (phi < lo) { *violated = 1; return lo; }
+    if (phi > hi) { *violated = 1; return hi; }
+    *violated = 0;
+    return phi;
+}
+
+static double ppf_transform(double phi, const Gains *g)
+{
+    return 0.5 * log((phi + g->tau_min) / (g->tau_max - phi));
+}
+
+static void dz_dphi(double phi, const Gains *g, double q[3])
+{
+    double a = 1.0 / (phi + g->tau_min), b = 1.0 / (g->tau_max - phi);
+    q[0] = 0.5 * (a + b);
+    q[1] = 0.5 * (b * b - a * a);
+    q[2] = a * a * a + b * b * b;
+}
+
+/* ---- controller/fuzzy.py -------------------------------------------------------------------------- */
+
+static void normalized(double x, double s, double n[3])
+{
+    double d0 = (x + s) / s, d1 = x / s, d2 = (x - s) / s;
+    double q0 = d0 * d0, q1 = d1 * d1, q2 = d2 * d2;
+    double m = q0; /* Python's min(): the first of the smallest, NaN kept as it is */
+    if (q1 < m) m = q1;
+    if (q2 < m) m = q2;
+    double e0 = exp(m - q0), e1 = exp(m - q1), e2 = exp(m - q2);
+    double total = e0 + e1 + e2;
+    n[0] = e0 / total;
+    n[1] = e1 / total;
+    n[2] = e2 / total;
+}
+
+static double dot(const double *theta, const double *s, int n)
+{
+    double acc = 0.0;
+    for (int i = 0; i < n; i++) acc += theta[i] * s[i];
+    return acc;
+}
+
+/* ---- controller/command_filter.py ----------------------------------------------------------------- */
+
+static void filter_rhs(double xi_1, double xi_2, double alpha, const Gains *g, double *d)
+{
+    d[0] = g->rho_m * xi_2;
+    d[1] = -2.0 * g->rho_m * g->o_m * xi_2 - g->rho_m * (xi_1 - alpha);
+}
+
+/* ---- controller/proposed.py ----------------------------------------------------------------------- */
+
+typedef struct {
+    double u, e1, lam, alpha1, alpha2, e2, e3, z2, z3, xt1, S2[9], S3[27], SG[3], f2, f3, ghat;
+    int violated, guarded;
+} Law;
+
+static void proposed_law(Law *L, const double *x, double y1, double t, const Gains *g)
+{
+    double xh1 = x[0], xh2 = x[1], xh5 = x[2];
+    double lam[4];
+    ppf_bound(t, g, lam);
+    double e1 = y1;
+    double phi = clamp_phi(e1 / lam[0], g, &L->violated);
+    double z1 = ppf_transform(phi, g) - g->ppf_offset;
+    double q[3];
+    dz_dphi(phi, g, q);
+    double beta = q[0] / lam[0];
+    double alpha1 = -g->k1 * z1 / beta + e1 * lam[1] / lam[0];
+
+    double n1[3], n2[3], n5[3];
+    normalized(xh1, g->s_x1, n1);
+    normalized(xh2, g->s_x2, n2);
+    normalized(xh5, g->s_x5, n5);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) L->S2[i * 3 + j] = n1[i] * n2[j];
+    for (int ij = 0; ij < 9; ij++)
+        for (int k = 0; k < 3; k++) L->S3[ij * 3 + k] = L->S2[ij] * n5[k];
+    for (int i = 0; i < 3; i++) L->SG[i] = n1[i];
+    double f2 = dot(x + 12, L->S2, 9);
+    double f3 = dot(x + 21, L->S3, 27);
+    double gG = dot(x + 48, n1, 3);
+    double floor_ = g->guard_fraction * g->g3_nominal;
+    L->guarded = gG < floor_;
+    double ghat = L->guarded ? floor_ : gG;
+
+    double xt1 = y1 - xh1;
+    double x2c = x[6], x2c_dot = g->rho_m * x[7];
+    double x3c = x[8], x3c_dot = g->rho_m * x[9];
+    double e2 = xh2 - x2c;
+    double alpha2 = -beta * z1 - f2 - g->k2 * e2 - g->a2 * xt1 + x2c_dot;
+    double e3 = xh5 - x3c;
+    L->u = (-f3 - g->a3 * xt1 + x3c_dot - g->k3 * e3 - e2) / ghat;
+    L->e1 = e1;
+    L->lam = lam[0];
+    L->alpha1 = alpha1;
+    L->alpha2 = alpha2;
+    L->e2 = e2;
+    L->e3 = e3;
+    L->z2 = e2 - x[10];
+    L->z3 = e3 - x[11];
+    L->xt1 = xt1;
+    L->f2 = f2;
+    L->f3 = f3;
+    L->ghat = ghat;
+}
+
+static void proposed_derivatives(const double *x, const Law *L, const Gains *g, double *d)
+{
+    const double *xh = x, *xhh = x + 3;
+    double gu = L->ghat * L->u;
+    /* observer (29) and serial-parallel model (35), controller/observer.py */
+    d[0] = xh[1] + g->a1 * L->xt1;
+    d[1] = xh[2] + L->f2 + g->a2 * L->xt1;
+    d[2] = gu + L->f3 + g->a3 * L->xt1;
+    d[3] = xh[1] + g->varpi1 * (xh[0] - xhh[0]);
+    d[4] = xh[2] + L->f2 + g->varpi2 * (xh[1] - xhh[1]);
+    d[5] = gu + L->f3 + g->varpi3 * (xh[2] - xhh[2]);
+    filter_rhs(x[6], x[7], L->alpha1, g, d + 6);
+    filter_rhs(x[8], x[9], L->alpha2, g, d + 8);
+    double x3c = x[8];
+    d[10] = -g->k2 * x[10] + x[11] + (x3c - L->alpha2);
+    d[11] = -g->k3 * x[11] - x[10];
+    double nu2 = xh[1] - xhh[1], nu3 = xh[2] - xhh[2];
+    double c2 = L->z2 + nu2 / g->varsigma2;
+    double c3 = L->z3 + nu3 / g->varsigma3;
+    double cG = L->z3 * L->u;
+    for (int i = 0; i < 9; i++) d[12 + i] = g->omega2 * (c2 * L->S2[i] - g->varsigma2 * x[12 + i]);
+    for (int i = 0; i < 27; i++) d[21 + i] = g->omega3 * (c3 * L->S3[i] - g->varsigma3 * x[21 + i]);
+    for (int i = 0; i < 3; i++) d[48 + i] = g->omegaG * (cG * L->SG[i] - g->varsigmaG * x[48 + i]);
+}
+
+/* ---- controller/baselines.py ---------------------------------------------------------------------- */
+
+typedef struct { double f2, f3, g3, xdot2, xdot4; } Nominal;
+
+static void nominal(const double *y, const Gains *g, Nominal *n)
+{
+    double x1 = y[0], x2 = y[1], x3 = y[2], x4 = y[3], x5 = y[4];
+    double L = g->z_as0 + x1 - x3;
+    double d = x1 - x3, dv = x2 - x4;
+    n->f2 = (-g->k_s * d - g->c_a * dv) / g->m_s0 - g->g;
+    n->f3 = -g->kappa * dv * x5 / L;
+    n->g3 = g->kappa * g->R * g->T * g->q_as / (g->m_s0 * L);
+    n->xdot4 = (g->k_s * d + g->c_a * dv - g->m_s0 * x5 + g->m_s0 * g->g - g->k_st * x3 - g->c_at * x4) / g->m_u;
+    n->xdot2 = x5 + n->f2;
+}
+
+static double backstepping_law(const double *y, double t, const Gains *g, int use_ppf, int *violated)
+{
+    Nominal n;
+    nominal(y, g, &n);
+    double alpha1, alpha1d, alpha1dd, c1, c1d;
+    *violated = 0;
+    if (use_ppf) { /* _step1_ppf */
+        double lam[4], q3[3];
+        ppf_bound(t, g, lam);
+        double phi = clamp_phi(y[0] / lam[0], g, violated);
+        double q = ppf_transform(phi, g) - g->ppf_offset;
+        dz_dphi(phi, g, q3);
+        double q1 = q3[0], q2 = q3[1], qq3 = q3[2];
+        double r = q / q1;
+        double r1 = 1.0 - q * q2 / (q1 * q1);
+        double r2 = -(q1 * q2 + q * qq3) / (q1 * q1) + 2.0 * q * q2 * q2 / (q1 * q1 * q1);
+        double phid = (y[1] - phi * lam[1]) / lam[0];
+        double phidd = (n.xdot2 - 2.0 * phid * lam[1] - phi * lam[2]) / lam[0];
+        double k1 = g->k1;
+        alpha1 = -k1 * lam[0] * r + phi * lam[1];
+        alpha1d = -k1 * (lam[1] * r + lam[0] * r1 * phid) + phid * lam[1] + phi * lam[2];
+        alpha1dd = (-k1 * (lam[2] * r + 2.0 * lam[1] * r1 * phid + lam[0] * (r2 * phid * phid + r1 * phidd))
+                    + phidd * lam[1] + 2.0 * phid * lam[2] + phi * lam[3]);
+        c1 = q1 * q / lam[0];
+        c1d = (q2 * q + q1 * q1) * phid / lam[0] - q1 * q * lam[1] / (lam[0] * lam[0]);
+    } else { /* _step1_plain */
+        alpha1 = -g->k1 * y[0];
+        alpha1d = -g->k1 * y[1];
+        alpha1dd = -g->k1 * n.xdot2;
+        c1 = y[0];
+        c1d = y[1];
+    }
+    double e2 = y[1] - alpha1;
+    double alpha2 = -c1 - n.f2 - g->k2 * e2 + alpha1d;
+    double f2dot = (-g->k_s * (y[1] - y[3]) - g->c_a * (n.xdot2 - n.xdot4)) / g->m_s0;
+    double alpha2d = -c1d - f2dot - g->k2 * (n.xdot2 - alpha1d) + alpha1dd;
+    double e3 = y[4] - alpha2;
+    return (-n.f3 - e2 - g->k3 * e3 + alpha2d) / n.g3;
+}
+
+typedef struct { double u, alpha1, alpha2, x2c, x3c; } CfcLaw;
+
+static void cfc_law(CfcLaw *L, const double *x, const double *y, const Gains *g)
+{
+    Nominal n;
+    nominal(y, g, &n);
+    double e1 = y[0];
+    L->alpha1 = -g->k1 * e1;
+    L->x2c = x[0];
+    double x2c_dot = g->rho_m * x[1];
+    L->x3c = x[2];
+    double x3c_dot = g->rho_m * x[3];
+    double e2 = y[1] - L->x2c;
+    double z1 = e1 - x[4], z2 = e2 - x[5];
+    L->alpha2 = -z1 - n.f2 - g->k2 * e2 + x2c_dot;
+    double e3 = y[4] - L->x3c;
+    L->u = (-n.f3 - z2 - g->k3 * e3 + x3c_dot) / n.g3;
+}
+
+static void cfc_derivatives(const double *x, const CfcLaw *L, const Gains *g, double *d)
+{
+    filter_rhs(x[0], x[1], L->alpha1, g, d);
+    filter_rhs(x[2], x[3], L->alpha2, g, d + 2);
+    double mu1 = x[4], mu2 = x[5], mu3 = x[6];
+    d[4] = -g->k1 * mu1 + mu2 + (L->x2c - L->alpha1);
+    d[5] = -g->k2 * mu2 - mu1 + mu3 + (L->x3c - L->alpha2);
+    d[6] = -g->k3 * mu3 - mu2;
+}
+
+/* ---- controller/core.py --------------------------------------------------------------------------- */
+
+static int n_states(int variant)
+{
+    return variant == PROPOSED ? N_PROPOSED : (variant == BACK_CFC ? N_CFC : 0);
+}
+
+/* the variant's ODE right-hand side with y held; also its command u and the event flags */
+static void controller_rhs(int variant, double t, const double *x, const double *y, const Gains *g,
+                           double *d, double *u, int *violated, int *guarded)
+{
+    *violated = *guarded = 0;
+    if (variant == PROPOSED) {
+        Law L;
+        proposed_law(&L, x, y[0], t, g);
+        proposed_derivatives(x, &L, g, d);
+        *u = L.u;
+        *violated = L.violated;
+        *guarded = L.guarded;
+    } else if (variant == BACK_CFC) {
+        CfcLaw L;
+        cfc_law(&L, x, y, g);
+        cfc_derivatives(x, &L, g, d);
+        *u = L.u;
+    } else if (variant == BACKSTEPPING || variant == BACK_PPF) {
+        *u = backstepping_law(y, t, g, variant == BACK_PPF, violated);
+    } else {
+        *u = 0.0;
+    }
+}
+
+/* core.advance: RK4 sub-steps of at most max_internal_step over dt, y held; the state in x is replaced,
+ * counts[0] and counts[1] get the sub-steps that started with the PPF bound broken and the guard active,
+ * and h_out the sub-step. Returns 1 if the state became non-finite. */
+int pnc_controller_advance(int variant, const double *gp, double *x, const double *y, double t, double dt,
+                           long *counts, double *h_out)
+{
+    const Gains *g = (const Gains *)gp;
+    int n = substeps(dt, g->max_internal_step), nx = n_states(variant);
+    double h = dt / n, hh = 0.5 * h, h6 = h / 6.0;
+    double k1[MAX_STATES], k2[MAX_STATES], k3[MAX_STATES], k4[MAX_STATES], xs[MAX_STATES], u;
+    int violated, guarded, dummy;
+    long nv = 0, ng = 0;
+    for (int i = 0; i < n; i++) {
+        double ti = t + i * h;
+        if (nx == 0) {
+            if (variant == BACKSTEPPING || variant == BACK_PPF) {
+                backstepping_law(y, ti, g, variant == BACK_PPF, &violated);
+                nv += violated;
+            }
+            continue;
+        }
+        controller_rhs(variant, ti, x, y, g, k1, &u, &violated, &guarded);
+        if (variant == PROPOSED) {
+            nv += violated;
+            ng += guarded;
+        }
+        for (int j = 0; j < nx; j++) xs[j] = x[j] + hh * k1[j];
+        controller_rhs(variant, ti + hh, xs, y, g, k2, &u, &dummy, &dummy);
+        for (int j = 0; j < nx; j++) xs[j] = x[j] + hh * k2[j];
+        controller_rhs(variant, ti + hh, xs, y, g, k3, &u, &dummy, &dummy);
+        for (int j = 0; j < nx; j++) xs[j] = x[j] + h * k3[j];
+        controller_rhs(variant, ti + h, xs, y, g, k4, &u, &dummy, &dummy);
+        for (int j = 0; j < nx; j++) x[j] = x[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    }
+    counts[0] = nv;
+    counts[1] = ng;
+    *h_out = h;
+    for (int j = 0; j < nx; j++)
+        if (!isfinite(x[j])) return 1;
+    return 0;
+}
+
+/* core.continuous: (u, dx/dt) */
+int pnc_controller_continuous(int variant, const double *gp, const double *x, const double *y, double t,
+                              double *u, double *d)
+{
+    int violated, guarded;
+    controller_rhs(variant, t, x, y, (const Gains *)gp, d, u, &violated, &guarded);
+    return 0;
+}
+
+/* core.outputs, its first 11 diagnostics: u, e1, ppf_lower, ppf_upper, xhat (3), norms (3), ghat */
+int pnc_controller_outputs(int variant, const double *gp, const double *x, const double *y, double t,
+                           double *out)
+{
+    const Gains *g = (const Gains *)gp;
+    double lam[4];
+    ppf_bound(t, g, lam);
+    out[1] = y[0];
+    out[2] = -g->tau_min * lam[0];
+    out[3] = g->tau_max * lam[0];
+    if (variant == PROPOSED) {
+        Law L;
+        proposed_law(&L, x, y[0], t, g);
+        out[0] = L.u;
+        out[4] = x[0];
+        out[5] = x[1];
+        out[6] = x[2];
+        out[7] = sqrt(dot(x + 12, x + 12, 9));
+        out[8] = sqrt(dot(x + 21, x + 21, 27));
+        out[9] = sqrt(dot(x + 48, x + 48, 3));
+        out[10] = L.ghat;
+        return 0;
+    }
+    if (variant == BACK_CFC) {
+        CfcLaw L;
+        cfc_law(&L, x, y, g);
+        out[0] = L.u;
+    } else if (variant == BACKSTEPPING || variant == BACK_PPF) {
+        int violated;
+        out[0] = backstepping_law(y, t, g, variant == BACK_PPF, &violated);
+    } else {
+        out[0] = 0.0;
+    }
+    int passive = variant == PASSIVE;
+    out[4] = passive ? 0.0 : y[0];
+    out[5] = passive ? 0.0 : y[1];
+    out[6] = passive ? 0.0 : y[4];
+    out[7] = out[8] = out[9] = out[10] = 0.0;
+    return 0;
+}
+
+/* ---- fmus/plant.py -------------------------------------------------------------------------------- */
+
+/* plant.rhs; returns 1 where the Python one raises (bellow collapsed) */
+static int plant_rhs(double t, const double *x, const double *u, const Plant *p, double *d)
+{
+    double z_s = x[0], v_s = x[1], z_u = x[2], v_u = x[3], P = x[4];
+    double mdot = u[0], z_r = u[1], zdot_r = u[2];
+    double L = p->z_as0 + z_s - z_u;
+    if (!(L > 0.0)) return 1;
+    double m_s = p->m_s0 + p->dm_s * sin(p->omega_m * t);
+    double dv = v_s - v_u;
+    double F_air = (P - p->P_atm) * p->A_as;
+    double F_s = p->k_s * (z_s - z_u) + p->c_a * dv;
+    double F_t = p->k_st * (z_u - z_r) + p->c_at * (v_u - zdot_r);
+    d[0] = v_s;
+    d[1] = (F_air - F_s) / m_s - p->g;
+    d[2] = v_u;
+    d[3] = (F_s - F_air - F_t + p->m_s0 * p->g) / p->m_u;
+    d[4] = p->kappa * (p->R * p->T * mdot - P * p->A_as * dv) / (p->A_as * L);
+    return 0;
+}
+
+/* integrators.rk4 of plant.rhs over dt in substeps(dt, max_internal_step) steps; x replaced */
+int pnc_plant_advance(const double *pp, double t, double *x, double dt, const double *u)
+{
+    const Plant *p = (const Plant *)pp;
+    int n = substeps(dt, p->max_internal_step);
+    double h = dt / n, hh = 0.5 * h, h6 = h / 6.0;
+    double k1[5], k2[5], k3[5], k4[5], xs[5];
+    for (int i = 0; i < n; i++) {
+        double ti = t + i * h;
+        if (plant_rhs(ti, x, u, p, k1)) return 1;
+        for (int j = 0; j < 5; j++) xs[j] = x[j] + hh * k1[j];
+        if (plant_rhs(ti + hh, xs, u, p, k2)) return 1;
+        for (int j = 0; j < 5; j++) xs[j] = x[j] + hh * k2[j];
+        if (plant_rhs(ti + hh, xs, u, p, k3)) return 1;
+        for (int j = 0; j < 5; j++) xs[j] = x[j] + h * k3[j];
+        if (plant_rhs(ti + h, xs, u, p, k4)) return 1;
+        for (int j = 0; j < 5; j++) x[j] = x[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+    }
+    return 0;
+}
+
+/* ---- fmus/valve.py -------------------------------------------------------------------------------- */
+
+static double applied_voltage(double u, const Valve *p)
+{
+    double dz;
+    if (u >= p->q_a) dz = p->k_a * (u - p->q_a);
+    else if (u <= -p->q_b) dz = p->k_b * (u + p->q_b);
+    else dz = 0.0;
+    return p->u_L * erf(sqrt(M_PI) * dz / (2.0 * p->u_L));
+}
+
+static double mass_flow(double v, double P, const Valve *p)
+{
+    double s;
+    if (v > 0.0) s = (p->P_s - P) / p->dP_fade;
+    else if (v < 0.0) s = (P - p->P_atm) / p->dP_fade;
+    else return 0.0 * p->q_as * v;
+    double factor = s <= 0.0 ? 0.0 : (s >= 1.0 ? 1.0 : s);
+    return factor * p->q_as * v;
+}
+
+/* ---- orchestrator/reference.py ClosedLoop.rhs ----------------------------------------------------- */
+
+/* dX/dt of X = [plant (5) | spool (1) | controller ODE] with the road (z_r, zdot_r) at t; 1 where the
+ * plant's right-hand side raises */
+int pnc_loop_rhs(int variant, const double *pp, const double *vp, const double *gp, double t, const double *X,
+                 double z_r, double zdot_r, double *dX)
+{
+    const Plant *p = (const Plant *)pp;
+    const Valve *v = (const Valve *)vp;
+    const double *xp = X, *xc = X + 6;
+    double m_s = p->m_s0 + p->dm_s * sin(p->omega_m * t);
+    double y[5] = {xp[0], xp[1], xp[2], xp[3], (xp[4] - p->P_atm) * p->A_as / m_s};
+    double u;
+    int violated, guarded;
+    controller_rhs(variant, t, xc, y, (const Gains *)gp, dX + 6, &u, &violated, &guarded);
+    double mdot, dspool;
+    if (v->tau == 0.0) {
+        mdot = mass_flow(applied_voltage(u, v), xp[4], v);
+        dspool = 0.0;
+    } else {
+        mdot = mass_flow(X[5], xp[4], v);
+        dspool = (applied_voltage(u, v) - X[5]) / v->tau;
+    }
+    double in[3] = {mdot, z_r, zdot_r};
+    if (plant_rhs(t, xp, in, p, dX)) return 1;
+    dX[5] = dspool;
+    return 0;
+}

@@ -1,0 +1,197 @@
+"""The compiled kernels (fmus/native) against the Python modules they repeat: the same bits, every path.
+
+Each test forces each path (``native.select`` in this process, ``PNEUCOSIM_KERNELS`` in a subprocess and in
+the FMUs it loads) and compares exactly: no tolerance, since the chattering loop would grow any difference.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pneucosim import controller as ctl
+from pneucosim.controller import core
+from pneucosim.fmus import builder, native, plant, valve
+from pneucosim.orchestrator import reference, scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if not p.name.startswith("sweep-"))
+
+
+@pytest.fixture
+def both_paths():
+    """Run the body with ``native.select(mode)``; the process's mode is put back afterwards."""
+    before = native.mode()
+    assert native.library() is not None, f"the kernels do not load here: {native.describe()}"
+    yield native.select
+    native.select(before)
+
+
+def _states(variant: str, rng: random.Random, n: int):
+    """``n`` controller states, measurements and times around the variant's initial state."""
+    g = ctl.ControllerGains(variant=variant, **ctl.table2(variant))
+    s0 = core.init(g, (0.05, 0.0, 0.0, 0.0, 0.0), 0.0)
+    for _ in range(n):
+        y = tuple(rng.uniform(-0.1, 0.1) for _ in range(4)) + (rng.uniform(-20.0, 20.0),)
+        x = tuple(a + rng.gauss(0.0, 1e-2 * (1.0 + abs(a))) for a in s0.x)
+        counters = (rng.randrange(100), rng.uniform(0, 1), rng.randrange(100), rng.uniform(0, 1))
+        yield g, ctl.ControllerState(x, *counters), y, rng.uniform(0.0, 10.0)
+
+
+@pytest.mark.parametrize("variant", ctl.VARIANTS)
+def test_controller_kernel_gives_the_python_bits(variant, both_paths):
+    rng = random.Random(f"kernels-{variant}")
+    for g, state, y, t in _states(variant, rng, 300):
+        got = {}
+        for mode in ("python", "native"):
+            both_paths(mode)
+            new = core.advance(state, y, t, 1e-3, g)
+            got[mode] = (
+                new,
+                core.outputs(new, y, t, g),
+                core.continuous(state.x, y, t, g),
+                core.step(state, y, t, 1e-3, g),
+            )
+        assert got["native"] == got["python"], (variant, state, y, t)
+
+
+def test_guard_and_ppf_counters_agree_when_they_count(both_paths):
+    """States far from the bounds: the PPF violation and guard counters move, alike on both paths."""
+    g = ctl.ControllerGains(lambda_0=0.01, lambda_inf=0.001)
+    x = list(core.init(g, (0.05, 0, 0, 0, 0), 0.0).x)
+    x[48:51] = [-1.0, -1.0, -1.0]  # theta_G^T S_G < guard: the guard is active
+    state, y = ctl.ControllerState(tuple(x)), (0.05, 0.0, 0.0, 0.0, 0.0)
+    got = []
+    for mode in ("python", "native"):
+        both_paths(mode)
+        got.append(core.advance(state, y, 1.0, 1e-3, g))
+    assert got[0] == got[1]
+    assert got[0].ppf_violations == 4 and got[0].guard_active == 4
+
+
+def test_plant_kernel_gives_the_python_bits(both_paths):
+    rng = random.Random("kernels-plant")
+    p = plant.PlantParams()
+    for _ in range(500):
+        x = [rng.uniform(-0.05, 0.05), rng.uniform(-1, 1), rng.uniform(-0.02, 0.02), rng.uniform(-1, 1)]
+        x.append(rng.uniform(1e5, 5e5))
+        u = [rng.uniform(-0.2, 0.2), rng.uniform(-0.02, 0.02), rng.uniform(-0.2, 0.2)]
+        t = rng.uniform(0.0, 10.0)
+        got = []
+        for mode in ("python", "native"):
+            both_paths(mode)
+            got.append(plant.advance(t, x, 1e-3, u, p))
+        assert got[0] == got[1]
+
+
+def test_a_collapse_inside_the_kernel_raises_the_python_error(both_paths):
+    """The kernel hands a step it cannot finish back to Python, whose message says what happened."""
+    p = plant.PlantParams()
+    x = [-0.17, -50.0, 0.0, 0.0, 2e5]
+    messages = []
+    for mode in ("python", "native"):
+        both_paths(mode)
+        with pytest.raises(ArithmeticError) as err:
+            plant.advance(0.0, x, 1e-3, [0.0, 0.0, 0.0], p)
+        messages.append(str(err.value))
+    assert messages[0] == messages[1] and "bellow collapsed" in messages[0]
+
+
+@pytest.mark.parametrize("tau", [0.0, 0.01])
+@pytest.mark.parametrize("variant", ctl.VARIANTS)
+def test_reference_rhs_gives_the_python_bits(variant, tau, both_paths):
+    both_paths("native")
+    loop = reference.ClosedLoop(
+        plant.PlantParams(),
+        valve.ValveParams(tau=tau),
+        reference.road.RoadParams(),
+        ctl.ControllerGains(variant=variant, **ctl.table2(variant)),
+        {r: r for r in reference.ROLES.values()},
+    )
+    rng = random.Random(f"rhs-{variant}-{tau}")
+    X0 = np.array(loop.initial(0.0))
+    for _ in range(200):
+        X = X0 + rng.gauss(0.0, 1e-3) * (1.0 + np.abs(X0))
+        X[5] = rng.uniform(-12.0, 12.0)
+        t = rng.uniform(0.0, 10.0)
+        assert list(loop.rhs(t, X)) == list(np.asarray(loop.python_rhs(t, X), dtype=float))
+
+
+def test_reference_is_bit_identical_both_ways(both_paths):
+    sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=2.0)
+    runs = {}
+    for mode in ("python", "native"):
+        both_paths(mode)
+        r = reference.simulate(sc)
+        runs[mode] = r
+    assert (
+        runs["native"].metadata["reference"]["rhs_calls"] == runs["python"].metadata["reference"]["rhs_calls"]
+    )
+    for name, values in runs["python"].signals.items():
+        assert np.array_equal(runs["native"].signals[name], values), name
+
+
+def _run(sc: Path, mode: str, out: Path) -> bytes:
+    env = {**os.environ, "PNEUCOSIM_KERNELS": mode}
+    proc = subprocess.run(
+        [sys.executable, "-m", "pneucosim.orchestrator.cli", "run", str(sc), "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return (out / "results.csv").read_bytes()
+
+
+@pytest.mark.integration
+def test_every_shipped_scenario_is_bit_identical_both_ways(tmp_path):
+    """``pneucosim run`` of each shipped scenario, its FMUs computing natively and in Python."""
+    builder.ensure_built()
+    jobs = [(sc, mode) for sc in SHIPPED for mode in ("python", "native")]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        csv = dict(zip(jobs, pool.map(lambda j: _run(j[0], j[1], tmp_path / f"{j[0].stem}-{j[1]}"), jobs)))
+    different = [sc.name for sc in SHIPPED if csv[sc, "python"] != csv[sc, "native"]]
+    assert not different
+    assert len(SHIPPED) >= 10
+
+
+def test_the_kernel_mode_is_checked_before_any_work(tmp_path):
+    env = {**os.environ, "PNEUCOSIM_KERNELS": "fortran"}
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pneucosim.orchestrator.cli",
+            "run",
+            "scenarios/paper-sine.toml",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "PNEUCOSIM_KERNELS = 'fortran': must be one of auto, native, python" in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_fmus_bundle_the_kernels_for_this_platform(fmu_dir):
+    import zipfile
+
+    for model, expect in (
+        ("AdaptiveFuzzyController", True),
+        ("PneumaticQuarterCar", True),
+        ("RoadProfile", False),
+    ):
+        names = zipfile.ZipFile(fmu_dir / f"{model}.fmu").namelist()
+        libs = [n for n in names if f"/fmus/native/{native.platform_tag()}/{native.library_name()}" in n]
+        assert bool(libs) is expect, model
