@@ -36,9 +36,15 @@ def main(argv=None) -> int:
     rows = {}
     loop_times = []
 
+    null_loop_times = []
+
     def master_run():
         r = cosim.simulate(sc)
         loop_times.append(r.metadata["run"]["loop_wall_time"])
+
+    def null_run():
+        r = cosim.simulate(null_sc, build=False)
+        null_loop_times.append(r.metadata["run"]["loop_wall_time"])
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -92,7 +98,7 @@ def main(argv=None) -> int:
             ),
             (
                 "FMI floor (FMUs doing nothing)",
-                lambda: cosim.simulate(null_sc, build=False),
+                null_run,
                 "doStep + get/set through pythonfmu and ctypes, recorder on",
             ),
         ]
@@ -117,6 +123,13 @@ def main(argv=None) -> int:
             "per_step_us": 1e6 * loop / n,
             "note": "the loop alone",
         }
+        floor = statistics.median(null_loop_times)
+        rows["FMI floor (stepping loop)"] = {
+            "median_s": floor,
+            "runs_s": null_loop_times,
+            "per_step_us": 1e6 * floor / n,
+            "note": "the null FMUs' loop alone",
+        }
     for label, r in rows.items():
         print(f"  {label:<34} {r['per_step_us']:9.1f} us/step   (median {r['median_s']:.2f} s)")
     base = rows["pneucosim master (stepping loop)"]["per_step_us"]
@@ -126,12 +139,44 @@ def main(argv=None) -> int:
         print(f"  {label:<34} {r['ratio_to_master_loop']:6.2f}x")
     rtf = sc.stop_time / rows["pneucosim master (whole run)"]["median_s"]
     print(f"\nreal-time factor of the whole run: {rtf:.2f}x")
+    summary = per_step_summary(rows, sc.step)
+    print("\nper macro step:")
+    for key, value in summary.items():
+        print(f"  {key:<40} {value:8.2f}")
     path = write(
         "bench_master",
-        {"machine": machine(), "steps": n, "step": sc.step, "rows": rows, "real_time_factor": rtf},
+        {
+            "machine": machine(),
+            "steps": n,
+            "step": sc.step,
+            "rows": rows,
+            "real_time_factor": rtf,
+            "per_step": summary,
+        },
     )
     print(f"wrote {path}")
     return 0
+
+
+def per_step_summary(rows: dict, step: float) -> dict:
+    """What a macro step costs, split: the models' own work (the same models stepped in-process, no FMI),
+    the FMI floor (the same master and interfaces on FMUs that do nothing), and what the master adds on
+    top of both; with libcosim on the same FMUs for comparison."""
+    loop = rows["pneucosim master (stepping loop)"]["per_step_us"]
+    model = rows["pure models in-process, no FMI"]["per_step_us"]
+    floor = rows["FMI floor (stepping loop)"]["per_step_us"]
+    return {
+        "master loop [us]": loop,
+        "model work [us]": model,
+        "FMI floor [us]": floor,
+        "master overhead [us]": loop - model - floor,
+        "loop / (model work + FMI floor)": loop / (model + floor),
+        "loop / in-process": loop / model,
+        "model work / FMI floor": model / floor,
+        "libcosim [us]": rows["libcosim (same FMUs)"]["per_step_us"],
+        "libcosim / pneucosim loop": rows["libcosim (same FMUs)"]["per_step_us"] / loop,
+        "stepping loop real-time factor": 1e6 * step / loop,
+    }
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ A controller is a dynamic system with explicit state::
 No FMI here: ``fmus/adaptive_fuzzy_controller_fmu.py`` wraps this package.
 """
 
-from .core import DIAGNOSTICS, ControllerState, advance, init, outputs, step
+from .core import DIAGNOSTICS, ControllerState, Stepper, advance, init, outputs, step
 from .params import VARIANTS, ControllerGains, table2
 
 __all__ = [
@@ -18,6 +18,7 @@ __all__ = [
     "VARIANTS",
     "ControllerGains",
     "ControllerState",
+    "Stepper",
     "advance",
     "init",
     "outputs",

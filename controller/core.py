@@ -53,13 +53,24 @@ class ControllerState:
     guard_active_time: float = 0.0  #: time with the guard active [s]
 
 
+_KERNELS: dict = {}
+
+
 def kernel(g: ControllerGains):
     """``(library, variant code, gains array, number of states)`` for ``g``, or None for the Python path."""
+    lib = native.library()
+    entry = _KERNELS.get(id(g))
+    if entry is not None and entry[0] is g and entry[1] is lib:
+        return entry[2]
+    k = None
     garr = native.params_array(g, "gains", lambda g: (g.g3_nominal, g.ppf_offset))
-    if garr is None:
-        return None
-    n = {"proposed": proposed.N_STATES, "back_cfc": baselines.CFC_STATES}.get(g.variant, 0)
-    return native.library(), VARIANTS.index(g.variant), garr, n
+    if garr is not None:
+        n = {"proposed": proposed.N_STATES, "back_cfc": baselines.CFC_STATES}.get(g.variant, 0)
+        k = (lib, VARIANTS.index(g.variant), garr, n)
+    if len(_KERNELS) > 64:
+        _KERNELS.clear()
+    _KERNELS[id(g)] = (g, lib, k)  # the entry keeps g alive: its id is not reused while it is cached
+    return k
 
 
 def _advance_native(k, state: ControllerState, y, t: float, dt: float):
@@ -212,3 +223,73 @@ def outputs(state: ControllerState, y, t: float, g: ControllerGains) -> list[flo
         float(state.guard_active),
         state.guard_active_time,
     ]
+
+
+class Stepper:
+    """The controller as an object that keeps its state between steps, as an FMU does.
+
+    ``advance`` and ``outputs`` are the functions above, with the same bits; where the compiled kernel
+    loads, the ODE state stays in one C buffer advanced in place, so that a step converts nothing but the
+    measurement. ``state`` is the ``ControllerState`` (built when asked for: FMU state, serialization).
+    """
+
+    def __init__(self, gains: ControllerGains, state: ControllerState):
+        self.gains = gains
+        self._k = kernel(gains)
+        if self._k is not None:
+            n = self._k[3]
+            self._prev, self._y = native.doubles([0.0] * n), native.doubles([0.0] * 5)
+            self._counts, self._h, self._out = (
+                (ctypes.c_long * 2)(),
+                ctypes.c_double(),
+                (ctypes.c_double * 11)(),
+            )
+        self.state = state
+
+    @property
+    def state(self) -> ControllerState:
+        if self._state is None:
+            n = self._k[3]
+            self._state = ControllerState(tuple(self._x[:n]), *self._counters)
+        return self._state
+
+    @state.setter
+    def state(self, state: ControllerState) -> None:
+        self._state = state
+        if self._k is not None:
+            self._x = native.doubles(state.x)
+            self._counters = [
+                state.ppf_violations,
+                state.ppf_violation_time,
+                state.guard_active,
+                state.guard_active_time,
+            ]
+
+    def advance(self, y, t: float, dt: float) -> None:
+        """``advance`` of the held state from ``t`` over ``dt`` with ``y`` held."""
+        if self._k is None:
+            self._state = advance(self._state, y, t, dt, self.gains)
+            return
+        lib, code, garr, n = self._k
+        ctypes.memmove(self._prev, self._x, 8 * n)
+        self._y[:] = y
+        if lib.pnc_controller_advance(
+            code, garr, self._x, self._y, t, dt, self._counts, ctypes.byref(self._h)
+        ):
+            ctypes.memmove(self._x, self._prev, 8 * n)
+            self._state = None
+            self.state = advance(self.state, y, t, dt, self.gains)  # raises with the full message
+            return
+        nv, ng, h, c = self._counts[0], self._counts[1], self._h.value, self._counters
+        c[0], c[1], c[2], c[3] = c[0] + nv, c[1] + nv * h, c[2] + ng, c[3] + ng * h
+        self._state = None
+
+    def outputs(self, y, t: float) -> list[float]:
+        """``outputs`` of the held state for measurement ``y`` at ``t``."""
+        if self._k is None:
+            return outputs(self._state, y, t, self.gains)
+        lib, code, garr, _ = self._k
+        self._y[:] = y
+        lib.pnc_controller_outputs(code, garr, self._x, self._y, t, self._out)
+        c = self._counters
+        return [*self._out, float(c[0]), c[1], float(c[2]), c[3]]

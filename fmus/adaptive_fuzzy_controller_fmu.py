@@ -41,25 +41,25 @@ class AdaptiveFuzzyController(PneucosimSlave):
 
     def _initialize(self, p):
         self._stepped = False
-        self._ctrl = controller.init(p, self._inputs(), self._t)
+        self._ctrl = controller.Stepper(p, controller.init(p, self._inputs(), self._t))
 
     def _advance(self, t, dt):
         y = self._inputs()
         if not self._stepped:  # no time has passed: start from the measurement the master gave us
-            self._ctrl = controller.init(self.params, y, t)
+            self._ctrl.state = controller.init(self.params, y, t)
             self._stepped = True
-        self._ctrl = controller.advance(self._ctrl, y, t, dt, self.params)
+        self._ctrl.advance(y, t, dt)
 
     def _outputs(self, t):
         y = self._inputs()
         if not self._stepped:
-            self._ctrl = controller.init(self.params, y, t)
-        return controller.outputs(self._ctrl, y, t, self.params)
+            self._ctrl.state = controller.init(self._ctrl.gains, y, t)
+        return self._ctrl.outputs(y, t)
 
     def _state(self):
-        return {"stepped": self._stepped, "ctrl": dataclasses.asdict(self._ctrl)}
+        return {"stepped": self._stepped, "ctrl": dataclasses.asdict(self._ctrl.state)}
 
     def _restore(self, state):
         self._stepped = state["stepped"]
         c = state["ctrl"]
-        self._ctrl = controller.ControllerState(**{**c, "x": tuple(c["x"])})
+        self._ctrl.state = controller.ControllerState(**{**c, "x": tuple(c["x"])})

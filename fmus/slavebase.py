@@ -77,6 +77,8 @@ class PneucosimSlave(Fmi2Slave):
             )
         self._input_names = tuple(self.INPUTS)
         self._output_names = tuple(self.OUTPUTS)
+        self._output_vrs = tuple(self._names.index(n) for n in self._output_names)
+        self._latest = {}  #: value reference -> output value, computed at the last refresh
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
@@ -134,13 +136,15 @@ class PneucosimSlave(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         u = self._inputs()
-        for name, value in zip(self._input_names, u):
-            if not math.isfinite(value):
-                self.log(
-                    f"{self.instance_name}: input {name} = {value!r} is not finite at t = {current_time:.9g} s",
-                    Fmi2Status.error,
-                )
-                return False
+        if not math.isfinite(sum(u)):  # one test per step; the loop only when some input may be NaN or inf
+            for name, value in zip(self._input_names, u):
+                if not math.isfinite(value):
+                    self.log(
+                        f"{self.instance_name}: input {name} = {value!r} is not finite at t = "
+                        f"{current_time:.9g} s",
+                        Fmi2Status.error,
+                    )
+                    return False
         try:
             self._advance(current_time, step_size)
         except (StateError, InputError) as exc:
@@ -169,15 +173,15 @@ class PneucosimSlave(Fmi2Slave):
             for name, value in zip(self._output_names, outputs):
                 setattr(self, name, value)
             return
-        for name, value in zip(self._output_names, self._outputs(self._t)):
-            setattr(self, name, value)
+        self._latest = dict(zip(self._output_vrs, self._outputs(self._t)))
         self._dirty = False
 
     def get_real(self, vrs):
         if self._dirty:
+            self._latest = {}  # Initialization Mode keeps outputs as attributes
             self._refresh()
-        names = self._names
-        return [float(getattr(self, names[vr])) for vr in vrs]
+        latest, names = self._latest, self._names
+        return [float(latest[vr]) if vr in latest else float(getattr(self, names[vr])) for vr in vrs]
 
     def set_real(self, vrs, values):
         names = self._names

@@ -93,7 +93,7 @@ def _cmd_reference(args) -> int:
         raise ScenarioError("--rtol", [f"{args.rtol!r}: must be a relative tolerance in (0, 1)"])
     if args.baseline:
         check_writable(Path(args.baseline), "--baseline", folder=True)
-    tol = reference.Tolerances(method=args.method, rtol=args.rtol)
+    tol = reference.Tolerances(method=args.method, rtol=args.rtol, integrator=args.integrator)
     with RunFolder(out, "reference", overwrite=args.overwrite):
         result = reference.simulate(sc, tolerances=tol, out_dir=out)
         m = _write_metrics(result, out)
@@ -104,7 +104,8 @@ def _cmd_reference(args) -> int:
         for path in baseline.write(result, m, Path(args.baseline)):
             print(f"wrote baseline {path}")
     print(
-        f"wrote {out / 'results.csv'}, {out / 'metrics.json'} ({tol.method}, rtol {tol.rtol:g}, "
+        f"wrote {out / 'results.csv'}, {out / 'metrics.json'} ({tol.method} by "
+        f"{result.metadata['reference']['integrator']}, rtol {tol.rtol:g}, "
         f"{result.metadata['reference']['rhs_calls']} rhs calls, {result.metadata['reference']['wall_time']:.1f} s)"
     )
     if not result.complete:
@@ -320,6 +321,12 @@ def make_parser() -> argparse.ArgumentParser:
     _overwrite(p)
     p.add_argument("--method", default="DOP853", choices=["DOP853", "RK45", "LSODA", "Radau", "BDF"])
     p.add_argument("--rtol", type=float, default=1e-10)
+    p.add_argument(
+        "--integrator",
+        default="native",
+        choices=["native", "scipy"],
+        help="DOP853 in the compiled kernels (default, where they load) or scipy's solve_ivp",
+    )
     p.add_argument(
         "--baseline", metavar="DIR", help="also write the downsampled regression baseline into DIR"
     )

@@ -38,9 +38,11 @@ def run(scenario: Scenario) -> dict:
         # outputs at t_{k+1} with the inputs held over the step (what the FMUs report after doStep)
         u = ctl.outputs(s, meas, t1, g)[0]
         mdot_out = valve.outputs(v, us[-1], Ps[-1], vp)[0]
+        # every output the plant FMU reports, as it does: with the inputs held over the step
+        pout = plant.outputs(t1, x_new, (mdot, *zr), pp)
         x = x_new
         zr = r(t1)
-        meas = loop.measurement(t1, x)
+        meas = (pout[0], pout[1], pout[2], pout[3], pout[6])  # z_s, zdot_s, z_u, zdot_u, x5
         mdot = mdot_out
         zs.append(x[0])
         us.append(u)

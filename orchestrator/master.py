@@ -79,7 +79,7 @@ class SlaveIO:
         if not self.n_in:
             return
         if history is None or self._weights is None:
-            np.take(self.Y, self.src, out=self.u)
+            self.Y.take(self.src, out=self.u)
         else:
             H1, H2, avail = history
             w0, w1, w2 = self._weights[(avail, where)]
@@ -251,7 +251,7 @@ class Recorder:
             return
         row = self.data[self.rows - self._base]
         row[0] = t
-        np.take(Y, self.index, out=row[1:])
+        Y.take(self.index, out=row[1:])
         self.rows += 1
         if self._file and self.rows - self._written >= self._flush_rows:
             self.flush()

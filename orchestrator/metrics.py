@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
 
 WK = {
     "f1": 0.4,
@@ -54,32 +53,50 @@ NAMES = (
 )
 
 
-def wk_analog() -> tuple[np.ndarray, np.ndarray]:
-    """Numerator and denominator (powers of s, highest first) of the W_k weighting."""
+def wk_sections() -> list[tuple[list[float], list[float]]]:
+    """The four analog sections ``(b, a)`` of W_k, each ``b_0 s^2 + b_1 s + b_2`` over ``a_0 s^2 + ...``."""
     w = {k: 2 * math.pi * v for k, v in WK.items() if k.startswith("f")}
     p = WK
-    hh = ([1.0, 0.0, 0.0], [1.0, w["f1"] / p["Q1"], w["f1"] ** 2])
-    hl = ([w["f2"] ** 2], [1.0, w["f2"] / p["Q2"], w["f2"] ** 2])
-    ht = ([w["f4"] ** 2 / w["f3"], w["f4"] ** 2], [1.0, w["f4"] / p["Q4"], w["f4"] ** 2])
-    hs = ([1.0, w["f5"] / p["Q5"], w["f5"] ** 2], [1.0, w["f6"] / p["Q6"], w["f6"] ** 2])
-    num, den = np.array([1.0]), np.array([1.0])
-    for b, a in (hh, hl, ht, hs):
-        num, den = np.polymul(num, b), np.polymul(den, a)
-    return num, den
+    return [
+        ([1.0, 0.0, 0.0], [1.0, w["f1"] / p["Q1"], w["f1"] ** 2]),
+        ([0.0, 0.0, w["f2"] ** 2], [1.0, w["f2"] / p["Q2"], w["f2"] ** 2]),
+        ([0.0, w["f4"] ** 2 / w["f3"], w["f4"] ** 2], [1.0, w["f4"] / p["Q4"], w["f4"] ** 2]),
+        ([1.0, w["f5"] / p["Q5"], w["f5"] ** 2], [1.0, w["f6"] / p["Q6"], w["f6"] ** 2]),
+    ]
 
 
 def wk_gain(f) -> np.ndarray:
     """|W_k| at frequencies ``f`` [Hz]."""
-    num, den = wk_analog()
-    _, h = signal.freqs(num, den, worN=2 * np.pi * np.atleast_1d(np.asarray(f, dtype=float)))
+    s = 2j * np.pi * np.atleast_1d(np.asarray(f, dtype=float))
+    h = np.ones_like(s)
+    for b, a in wk_sections():
+        h = h * np.polyval(b, s) / np.polyval(a, s)
     return np.abs(h)
 
 
+def _bilinear(b, a, fs: float) -> tuple[float, ...]:
+    """One second-order section, ``s = 2 fs (1 - 1/z)/(1 + 1/z)``: ``(b0, b1, b2, a1, a2)`` with ``a0 = 1``."""
+    k = 2.0 * fs
+    kk = k * k
+    num = (b[0] * kk + b[1] * k + b[2], 2.0 * (b[2] - b[0] * kk), b[0] * kk - b[1] * k + b[2])
+    den = (a[0] * kk + a[1] * k + a[2], 2.0 * (a[2] - a[0] * kk), a[0] * kk - a[1] * k + a[2])
+    return num[0] / den[0], num[1] / den[0], num[2] / den[0], den[1] / den[0], den[2] / den[0]
+
+
 def wk_filter(acc: np.ndarray, fs: float) -> np.ndarray:
-    """Acceleration weighted by W_k, sampled at ``fs`` [Hz]."""
-    num, den = wk_analog()
-    sos = signal.tf2sos(*signal.bilinear(num, den, fs))
-    return signal.sosfilt(sos, acc)
+    """Acceleration weighted by W_k, sampled at ``fs`` [Hz]: the four sections, each bilinear-transformed,
+    in cascade (direct form II transposed, from rest). Plain numpy and Python: ``scipy.signal`` alone
+    costs a second to import, most of a short run's command."""
+    y = [float(v) for v in np.asarray(acc, dtype=float)]
+    for b, a in wk_sections():
+        b0, b1, b2, a1, a2 = _bilinear(b, a, fs)
+        z1 = z2 = 0.0
+        for i, x in enumerate(y):
+            out = b0 * x + z1
+            z1 = b1 * x - a1 * out + z2
+            z2 = b2 * x - a2 * out
+            y[i] = out
+    return np.array(y)
 
 
 def rms(x) -> float:

@@ -19,14 +19,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .. import controller as ctl
 from ..controller import core
 from ..fmus import native, plant, road, valve
 from .cosim import RunResult, load_system, versions
 from .errors import ScenarioError
-from .runfolder import checkpoint, write_json
+from .runfolder import STOP, checkpoint, write_json
 from .scenario import Scenario
 
 ROLES = {
@@ -42,6 +41,8 @@ class Tolerances:
     method: str = "DOP853"
     rtol: float = 1e-10
     atol_scale: float = 1.0  #: multiplies every absolute tolerance
+    #: "native": DOP853 in the compiled kernels where they load, else scipy; "scipy": ``solve_ivp`` always
+    integrator: str = "native"
 
 
 class ClosedLoop:
@@ -82,6 +83,54 @@ class ClosedLoop:
             if f(code, parr, varr, garr, t, X.ctypes.data, z_r, zdot_r, dX.ctypes.data) == 0:
                 return dX
         return self.python_rhs(t, X)
+
+    #: the road profiles the native integrator evaluates itself (others are called back in Python)
+    _ROAD_KINDS = {"flat": 0, "sine": 1, "bump": 2}
+
+    @property
+    def native(self) -> bool:
+        """The compiled kernels compute this loop's right-hand side."""
+        return self._native is not None
+
+    def solve_native(self, t_span, X0, t_eval, rtol: float, atol, max_step: float):
+        """DOP853 in the compiled kernels (``kernels.c``: scipy's DOP853 and solve_ivp's ``t_eval`` loop over
+        the compiled right-hand side): ``(ts, Xs, error)``; only where ``native``."""
+        from ..fmus.native import dop853_tableau as dop
+
+        _, code, parr, varr, garr = self._native
+        lib = native.library()
+        n, t_eval = len(X0), np.ascontiguousarray(t_eval, dtype=float)
+        coef = np.array(dop.A + dop.B + dop.C + dop.E3 + dop.E5 + dop.D)
+        rp = self.road.p
+        road = np.array([rp.amplitude, rp.frequency, rp.bump_height, rp.bump_length, rp.bump_start, rp.speed])
+
+        def road_cb(t, z):
+            z[0], z[1] = self.road(t)
+
+        def poll():
+            return 1 if STOP.signum is not None else 0
+
+        out = np.zeros((len(t_eval), n))
+        info, fail_x = np.zeros(4), np.zeros(n)
+        X0, atol = np.ascontiguousarray(X0, dtype=float), np.ascontiguousarray(atol, dtype=float)
+        keep = (native.ROAD_CALLBACK(road_cb), native.POLL_CALLBACK(poll))  # alive for the call
+        status = lib.pnc_reference_dop853(
+            code, parr, varr, garr, self._ROAD_KINDS.get(rp.kind, 3), road.ctypes.data, keep[0],
+            coef.ctypes.data, n, float(t_span[0]), float(t_span[1]), X0.ctypes.data, float(rtol),
+            atol.ctypes.data, float(max_step), len(t_eval), t_eval.ctypes.data, out.ctypes.data,
+            info.ctypes.data, fail_x.ctypes.data, keep[1],
+        )  # fmt: skip
+        self.calls += int(info[0])
+        rows = int(info[2])
+        ts, Xs = t_eval[:rows], out[:rows]
+        if status == 1:  # the right-hand side failed: the Python one raises with the full message
+            self.python_rhs(info[3], fail_x)
+            raise RuntimeError(f"the kernel's right-hand side failed at t = {info[3]!r}, Python's did not")
+        if status == 3:
+            checkpoint()
+        if status == 2:
+            return ts, Xs, "DOP853 stopped: Required step size is less than spacing between numbers."
+        return ts, Xs, None
 
     def python_rhs(self, t, X):
         """``rhs`` in the Python modules (the specification; also where the kernel reports a failure)."""
@@ -167,20 +216,20 @@ def simulate(
     X0 = loop.initial(scenario.start_time)
     t_wall = time.perf_counter()
     error = None
+    native_solve = tolerances.method == "DOP853" and tolerances.integrator == "native" and loop.native
+    integrator = "pneucosim kernels" if native_solve else "scipy solve_ivp"
     try:
-        sol = solve_ivp(
-            loop.rhs,
-            (scenario.start_time, scenario.stop_time),
-            X0,
-            method=tolerances.method,
-            t_eval=t_eval,
-            rtol=tolerances.rtol,
-            atol=loop.atol(len(X0), tolerances.atol_scale),
-            max_step=scenario.output_interval,
-        )
-        ts, Xs = sol.t, sol.y.T
-        if sol.status != 0:
-            error = f"solve_ivp stopped: {sol.message}"
+        if native_solve:
+            ts, Xs, error = loop.solve_native(
+                (scenario.start_time, scenario.stop_time),
+                X0,
+                t_eval,
+                tolerances.rtol,
+                loop.atol(len(X0), tolerances.atol_scale),
+                scenario.output_interval,
+            )
+        else:
+            ts, Xs, error = _solve_ivp(loop, scenario, X0, t_eval, tolerances)
     except ArithmeticError as exc:  # StateError: the physics left its domain
         error = f"reference stopped: {exc}"
         ts, Xs = np.zeros(0), np.zeros((0, len(X0)))
@@ -193,6 +242,8 @@ def simulate(
         "scenario": {"name": scenario.name, "file": str(scenario.path)},
         "reference": {
             "method": tolerances.method,
+            "integrator": integrator,
+            "rhs": "native" if loop.native else "python",
             "rtol": tolerances.rtol,
             "atol_scale": tolerances.atol_scale,
             "rhs_calls": loop.calls,
@@ -214,6 +265,23 @@ def simulate(
         write_csv(out_dir / "results.csv", signals, scenario.record)
         write_json(out_dir / "metadata.json", meta)
     return result
+
+
+def _solve_ivp(loop: ClosedLoop, scenario: Scenario, X0, t_eval, tolerances: Tolerances):
+    """scipy's ``solve_ivp`` over ``loop.rhs``: ``(ts, Xs, error)``."""
+    from scipy.integrate import solve_ivp
+
+    sol = solve_ivp(
+        loop.rhs,
+        (scenario.start_time, scenario.stop_time),
+        X0,
+        method=tolerances.method,
+        t_eval=t_eval,
+        rtol=tolerances.rtol,
+        atol=loop.atol(len(X0), tolerances.atol_scale),
+        max_step=scenario.output_interval,
+    )
+    return sol.t, sol.y.T, (f"solve_ivp stopped: {sol.message}" if sol.status != 0 else None)
 
 
 def write_csv(path: Path, signals: dict, names) -> None:

@@ -103,7 +103,9 @@ def plot(result: dict, path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .report import pyplot
+
+    plt = pyplot()
 
     hs = np.array([r["step"] for r in result["rows"]])
     fig, ax = plt.subplots(figsize=(6, 4))

@@ -4,10 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+def pyplot():
+    """matplotlib, imported when a figure is drawn (half a second: a run's report needs it only there)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
 
 #: (file stem, title, signal, y label, scale)
 FIGURES = (
@@ -21,6 +27,7 @@ FIGURES = (
 
 def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None, prefix: str = "") -> list[Path]:
     """One PNG per quantity with every run of ``runs`` (label -> signals) overlaid; returns the files."""
+    plt = pyplot()
     out_dir = Path(out_dir)
     files = []
     for stem, title, name, ylabel, scale in FIGURES:

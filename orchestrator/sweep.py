@@ -617,7 +617,9 @@ def plots(sweep: Sweep, rows: list[dict], out_dir: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .report import pyplot
+
+    plt = pyplot()
 
     ok = [r for r in rows if r["status"] == "ok"]
     files = []

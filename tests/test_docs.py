@@ -126,3 +126,14 @@ def test_relative_links_resolve(page):
         elif anchor and dest.suffix == ".md" and anchor not in _anchors(dest.read_text()):
             broken.append(target)
     assert not broken, f"{page.relative_to(ROOT)}: broken links {broken}"
+
+
+def test_performance_tables_are_what_the_recorded_benchmarks_render():
+    """The README's and docs/performance.md's tables come from benchmarks/recorded/ (benchmarks/tables.py)."""
+    from benchmarks import tables
+
+    data = tables.load()
+    for page in tables.PAGES:
+        text = page.read_text()
+        assert tables.BLOCK.search(text), f"{page.name}: no performance block"
+        assert tables.render(text, data) == text, f"{page.name}: run benchmarks/tables.py"

@@ -18,7 +18,7 @@ import pytest
 from pneucosim import controller as ctl
 from pneucosim.controller import core
 from pneucosim.fmus import builder, native, plant, valve
-from pneucosim.orchestrator import reference, scenario
+from pneucosim.orchestrator import metrics, reference, scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if not p.name.startswith("sweep-"))
@@ -59,6 +59,43 @@ def test_controller_kernel_gives_the_python_bits(variant, both_paths):
                 core.step(state, y, t, 1e-3, g),
             )
         assert got["native"] == got["python"], (variant, state, y, t)
+
+
+@pytest.mark.parametrize("variant", ctl.VARIANTS)
+def test_the_stepper_an_fmu_holds_is_the_functions_step_for_step(variant, both_paths):
+    g = ctl.ControllerGains(variant=variant, **ctl.table2(variant))
+    rng = random.Random(f"stepper-{variant}")
+    ys = [tuple(rng.uniform(-0.05, 0.05) for _ in range(4)) + (rng.uniform(-5, 5),) for _ in range(60)]
+    trace = {}
+    for mode in ("python", "native"):
+        both_paths(mode)
+        state = core.init(g, ys[0], 0.0)
+        stepper, got = ctl.Stepper(g, state), []
+        for k, y in enumerate(ys):
+            t = k * 1e-3
+            state = core.advance(state, y, t, 1e-3, g)
+            stepper.advance(y, t, 1e-3)
+            assert stepper.outputs(y, t + 1e-3) == core.outputs(state, y, t + 1e-3, g)
+            got.append(stepper.state)
+        assert got[-1] == state
+        trace[mode] = got
+    assert trace["native"] == trace["python"]
+
+
+def test_a_non_finite_controller_state_raises_the_python_error_and_keeps_the_state(both_paths):
+    g = ctl.ControllerGains(omegaG=1e300)
+    x = list(core.init(g, (0.05, 0, 0, 0, 0), 0.0).x)
+    x[48:51] = [1e300, 1e300, 1e300]
+    state = ctl.ControllerState(tuple(x))
+    messages = []
+    for mode in ("python", "native"):
+        both_paths(mode)
+        stepper = ctl.Stepper(g, state)
+        with pytest.raises(ArithmeticError) as err:
+            stepper.advance((0.05, 0.0, 0.0, 0.0, 0.0), 0.0, 1e-3)
+        assert stepper.state == state
+        messages.append(str(err.value))
+    assert messages[0] == messages[1] and "non-finite" in messages[0]
 
 
 def test_guard_and_ppf_counters_agree_when_they_count(both_paths):
@@ -123,18 +160,56 @@ def test_reference_rhs_gives_the_python_bits(variant, tau, both_paths):
         assert list(loop.rhs(t, X)) == list(np.asarray(loop.python_rhs(t, X), dtype=float))
 
 
-def test_reference_is_bit_identical_both_ways(both_paths):
+def test_reference_through_scipy_is_bit_identical_both_ways(both_paths):
+    """``solve_ivp`` over the compiled right-hand side and over the Python one: the same bits."""
     sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=2.0)
     runs = {}
     for mode in ("python", "native"):
         both_paths(mode)
-        r = reference.simulate(sc)
-        runs[mode] = r
+        runs[mode] = reference.simulate(sc, tolerances=reference.Tolerances(integrator="scipy"))
+        assert runs[mode].metadata["reference"]["rhs"] == mode
     assert (
         runs["native"].metadata["reference"]["rhs_calls"] == runs["python"].metadata["reference"]["rhs_calls"]
     )
     for name, values in runs["python"].signals.items():
         assert np.array_equal(runs["native"].signals[name], values), name
+
+
+def test_the_native_integrator_carries_scipys_dop853_tableau():
+    from pneucosim.fmus.native import dop853_tableau as ours
+    from scipy.integrate._ivp import dop853_coefficients as scipys
+
+    for name in ("A", "B", "C", "E3", "E5", "D"):
+        assert list(getattr(ours, name)) == list(np.ravel(getattr(scipys, name))), name
+
+
+def _both_integrators(name: str, stop: float):
+    sc = scenario.load(ROOT / "scenarios" / f"{name}.toml").with_changes(stop_time=stop)
+    runs = {
+        i: reference.simulate(sc, tolerances=reference.Tolerances(integrator=i)) for i in ("native", "scipy")
+    }
+    assert runs["native"].metadata["reference"]["integrator"] == "pneucosim kernels"
+    assert runs["scipy"].metadata["reference"]["integrator"] == "scipy solve_ivp"
+    return runs
+
+
+def test_the_native_integrator_is_scipys_dop853_to_rounding_on_a_smooth_loop():
+    """The passive loop has no switching: the two DOP853 differ only in the order of their sums."""
+    runs = _both_integrators("paper-sine-passive", 10.0)
+    nfev = [r.metadata["reference"]["rhs_calls"] for r in runs.values()]
+    assert nfev[0] == nfev[1]  # the same steps, accepted and rejected
+    for name, values in runs["scipy"].signals.items():
+        scale = np.max(np.abs(values)) or 1.0
+        assert np.max(np.abs(runs["native"].signals[name] - values)) <= 1e-13 * scale, name
+
+
+def test_the_native_integrator_agrees_with_scipy_where_the_valve_chatters():
+    """Where the command saturates like a relay, rounding moves switching instants: the solutions part at
+    the level the tolerance allows, the ride metrics agree (measured 1.1e-6; bar 1e-5)."""
+    runs = _both_integrators("paper-sine", 10.0)
+    a, b = (metrics.compute(r.signals) for r in (runs["native"], runs["scipy"]))
+    for k in ("rms_acceleration", "wk_rms_acceleration", "max_abs_rsd", "max_rtf", "rms_applied_voltage"):
+        assert a[k] == pytest.approx(b[k], rel=1e-5), k
 
 
 def _run(sc: Path, mode: str, out: Path) -> bytes:

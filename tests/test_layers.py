@@ -87,6 +87,7 @@ def test_pure_modules_know_nothing_of_fmi(path):
         "controller",
         "cmath",
         "functools",
+        "ctypes",  # the compiled kernels (fmus/native): a C library, not FMI
     }
     assert _imports(path) <= allowed, _imports(path) - allowed
 

@@ -146,18 +146,18 @@ def test_a_signal_stops_a_run_at_a_communication_point(tmp_path, signum):
     rng = random.Random(signum)
     tmpdir = tmp_path / "tmp"
     tmpdir.mkdir()
+    long = _short(tmp_path, stop=60.0)  # several seconds of stepping: the signal lands inside the loop
     for k in range(2):
         out = tmp_path / f"run{k}"
-        proc = _start(["run", str(PAPER), "--out", str(out), "--quiet"], tmp_path, tmpdir)
+        proc = _start(["run", str(long), "--out", str(out), "--quiet"], tmp_path, tmpdir)
         _wait_for_rows(out / "results.csv", proc)
         time.sleep(rng.uniform(0.0, 1.5))
         proc.send_signal(signum)
         _, err = proc.communicate(timeout=120)
         run = _meta(out)
-        if proc.returncode == 0:  # the signal came after the run had finished its loop
-            assert run["complete"]
-            continue
         assert proc.returncode == 128 + signum, err
+        if run["complete"]:  # the loop had finished: the results stand, the exit status says "signalled"
+            continue
         assert run["status"] == "interrupted" and not run["complete"], run
         assert run["steps_done"] == _rows_are_whole(out / "results.csv") - 1
         assert not (out / ".pneucosim.lock").exists()

@@ -22,6 +22,7 @@ error if it cannot load) or ``python`` (the pure-Python path, for comparison).
 
 from __future__ import annotations
 
+import array
 import ctypes
 import hashlib
 import os
@@ -38,6 +39,10 @@ SOURCE = HERE / "kernels.c"
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 MODES = ("auto", "native", "python")
 SUFFIX = ".dll" if sys.platform == "win32" else (".dylib" if sys.platform == "darwin" else ".so")
+
+#: ``void road(double t, double *z)``: z_r and zdot_r at t; ``int poll(void)``: nonzero to stop
+ROAD_CALLBACK = ctypes.CFUNCTYPE(None, ctypes.c_double, ctypes.POINTER(ctypes.c_double))
+POLL_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int)
 
 _state = {"mode": None, "lib": None, "why": None, "loaded": False}
 
@@ -116,6 +121,9 @@ def _load(path: Path):
         "pnc_controller_outputs": (i, p, p, p, d, p),
         "pnc_plant_advance": (p, d, p, d, p),
         "pnc_loop_rhs": (i, p, p, p, d, p, d, d, p),
+        "pnc_reference_dop853": (
+            (i, p, p, p, i, p, ROAD_CALLBACK, p, i, d, d, p, d, p, d, i, p, p, p, p, POLL_CALLBACK)
+        ),
     }
     for name, args in signatures.items():
         f = getattr(lib, name)
@@ -165,9 +173,17 @@ def describe() -> str:
     return "python (PNEUCOSIM_KERNELS=python)" if mode() == "python" else f"python ({_state['why']})"
 
 
+_ARRAY_TYPES: dict = {}
+
+
 def doubles(values) -> ctypes.Array:
-    """A C array of doubles holding ``values``."""
-    return (ctypes.c_double * max(1, len(values)))(*values)
+    """A C array of doubles holding ``values`` (over an ``array.array``: three times faster to fill than
+    the ctypes constructor, which counts at 51 states and a few calls per step)."""
+    n = max(1, len(values))
+    kind = _ARRAY_TYPES.get(n)
+    if kind is None:
+        kind = _ARRAY_TYPES[n] = ctypes.c_double * n
+    return kind.from_buffer(array.array("d", values) if len(values) else array.array("d", [0.0]))
 
 
 def check_size(name: str, values: list) -> None:
