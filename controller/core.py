@@ -178,6 +178,18 @@ def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGai
     return new
 
 
+def flags(state: ControllerState, y, t: float, g: ControllerGains) -> tuple[bool, bool]:
+    """``(PPF bound broken, theta_G guard active)`` at one instant: what ``advance`` counts per sub-step."""
+    k = kernel(g)
+    if k is not None:
+        lib, code, garr, _ = k
+        out = (ctypes.c_int * 2)()
+        lib.pnc_controller_flags(code, garr, native.doubles(state.x), native.doubles(y), t, out)
+        return bool(out[0]), bool(out[1])
+    _, violated, guarded, _ = _command(state, y, t, g)
+    return bool(violated), bool(guarded)
+
+
 def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains):
     """Advance the controller from ``t`` over ``dt`` with ``y`` held; return ``(u(t + dt), new_state)``."""
     new = advance(state, y, t, dt, gains)

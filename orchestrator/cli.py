@@ -208,6 +208,13 @@ def _cmd_compare(args) -> int:
         )
         files = compare.write(result, out)
     print(compare.markdown_block(result))
+    for v in compare.flagged(result):
+        d = compare.agreement(result)[v]
+        print(
+            f"pneucosim: warning: {v}: co-simulation {d:+.1f} % from the monolithic reference (over "
+            f"{compare.AGREEMENT_LIMIT:g} %): the coupling shapes this result (see docs/coupling.md)",
+            file=sys.stderr,
+        )
     print("wrote " + ", ".join(str(f) for f in files[:2]) + f" and {len(files) - 2} figures")
     if args.readme:
         changed = compare.update_readme(Path(args.readme), result)
@@ -244,6 +251,44 @@ def _cmd_sweep(args) -> int:
     print(f"wrote {out / 'sweep.csv'}: {len(rows)} cases, {len(failed)} not ok")
     for r in failed[:10]:
         print(f"  case {r['case']} {r['status']}: {r['error']}", file=sys.stderr)
+    return 0
+
+
+def _cmd_tune(args) -> int:
+    from . import tune, tune_search
+
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
+    from . import scenario
+
+    if scenario.is_sweep_file(args.spec):  # names a base scenario: a tuning file
+        if args.params:
+            raise ScenarioError("--params", [f"{args.spec}: a tuning file names its parameters itself"])
+        t = tune.load(args.spec)
+        if args.budget is not None:
+            t = tune.Tuning(**{**vars(t), "budget": args.budget})
+    elif args.params:
+        t = tune.from_command_line(args.spec, args.params, args.budget or 200, args.seed)
+    else:
+        raise ScenarioError("--params", ["a scenario needs --params NAME[,NAME...] (or give a tuning file)"])
+    out = Path(args.out)
+    with RunFolder(out, "tune", overwrite=args.overwrite, resume=True, log=tune_search.LOG):
+        if not args.quiet:
+            where = args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
+            print(
+                f"tuning {', '.join(p.name for p in t.params)} of {t.base.name}: about {t.budget} evaluations "
+                f"(co-simulation at h and h/{t.finer}{', reference' if t.reference else ''}), on {where}",
+                file=sys.stderr,
+            )
+        summary = tune_search.run(t, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
+    best = ", ".join(f"{k} = {v:.6g}" for k, v in summary["best"].items())
+    print(f"best: {best}; robust score {summary['score']:.4g}")
+    for label, r in (summary["runs"] or {}).items():
+        print(f"  {label}: RMS acc. {r['rms_acceleration']:.4f} m/s², max RTF {r['max_rtf']:.2f}, "
+              f"guard {100 * r['guard_fraction']:.1f} %")  # fmt: skip
+    print(f"wrote {out / 'tuned.toml'}, {out / 'tuning.json'}, {out / 'convergence.png'}")
     return 0
 
 
@@ -377,6 +422,18 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--retry-failed", action="store_true", help="on resume, run the cases that failed again")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("tune", help="tune controller parameters for a robust objective, on Dask")
+    p.add_argument("spec", help="a scenario (with --params) or a tuning file (TOML)")
+    p.add_argument("--params", help="comma-separated controller parameters to tune (default bounds)")
+    p.add_argument("--budget", type=int, help="evaluations, about (default 200, or the file's)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--workers", type=int, help="local Dask worker processes (default: one per CPU)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler (instead of local workers)")
+    p.add_argument("--out", required=True, help="output folder; the same tuning into it resumes")
+    p.add_argument("--overwrite", action="store_true", help="clear the output folder first")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("check", help="validate a scenario (or sweep) file and its system, run nothing")
     p.add_argument("scenario")

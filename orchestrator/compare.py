@@ -102,6 +102,38 @@ def compare(
     }
 
 
+#: co-simulation and reference RMS body acceleration further apart than this [%] are flagged: the
+#: difference is then the coupling's (delay, hold) more than the controller's
+AGREEMENT_LIMIT = 3.0
+
+
+def agreement(result: dict) -> dict:
+    """Per variant: co-simulation RMS body acceleration relative to the monolithic reference's [%]."""
+    out = {}
+    for v, m in result["variants"].items():
+        r = (result.get("reference") or {}).get(v, {})
+        if m.get("rms_acceleration") is not None and r.get("rms_acceleration"):
+            out[v] = 100.0 * (m["rms_acceleration"] / r["rms_acceleration"] - 1.0)
+    return out
+
+
+def agreement_table(result: dict) -> str:
+    lines = [
+        "| variant | co-simulation RMS acc. [m/s²] | reference RMS acc. [m/s²] | co-simulation vs reference |",
+        "|---|---|---|---|",
+    ]
+    for v, d in agreement(result).items():
+        flag = f"**{d:+.1f} %, over {AGREEMENT_LIMIT:g} %**" if abs(d) > AGREEMENT_LIMIT else f"{d:+.1f} %"
+        co, ref = result["variants"][v]["rms_acceleration"], result["reference"][v]["rms_acceleration"]
+        lines.append(f"| {LABELS.get(v, v)} | {co:.3f} | {ref:.3f} | {flag} |")
+    return "\n".join(lines)
+
+
+def flagged(result: dict) -> list[str]:
+    """The variants whose co-simulation is more than ``AGREEMENT_LIMIT`` from their reference."""
+    return [v for v, d in agreement(result).items() if abs(d) > AGREEMENT_LIMIT]
+
+
 def _cell(m: dict, key: str, fmt: str) -> str:
     v = m.get(key)
     if v is None:
@@ -180,6 +212,11 @@ def markdown_block(result: dict) -> str:
             "Monolithic reference (same equations, nothing held over a step):",
             "",
             table(result, "reference"),
+            "",
+            f"Co-simulation against the reference (RMS body acceleration; over {AGREEMENT_LIMIT:g} % is "
+            "flagged: there the coupling, not the controller, makes the difference):",
+            "",
+            agreement_table(result),
         ]
     c = claims(result)
     if c:
@@ -197,9 +234,10 @@ def write(result: dict, out_dir: Path) -> list[Path]:
         prefix="compare_",
     )
     js = out_dir / "comparison.json"
-    js.write_text(
-        json.dumps({k: v for k, v in result.items() if k != "signals"}, indent=2, sort_keys=True) + "\n"
-    )
+    data = {k: v for k, v in result.items() if k != "signals"}
+    if result.get("reference"):
+        data["cosim_vs_reference_percent"] = agreement(result)
+    js.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
     md = out_dir / "comparison.md"
     md.write_text(
         f"# Comparison: {result['scenario']}\n\n{markdown_block(result)}\n\n"

@@ -210,6 +210,18 @@ class GaussSeidel(Algorithm):
 ALGORITHMS = {cls.name: cls for cls in (Jacobi, GaussSeidel)}
 
 
+def csv_header(names) -> str:
+    """The first line of a results CSV: ``"time"`` and every recorded name, quoted."""
+    return ",".join(['"time"'] + [f'"{n}"' for n in names]) + "\n"
+
+
+def csv_rows(rows) -> str:
+    """Rows of a results CSV (a 2-D array, time first): ``repr`` numbers, the shortest form that reads back
+    bit for bit, so two runs of the same scenario give identical files."""
+    lines = [",".join(map(repr, r.tolist())) for r in rows]
+    return "\n".join(lines) + "\n" if lines else ""
+
+
 class Recorder:
     """Keeps chosen entries of ``Y`` every ``every`` steps and streams them to a CSV file as it goes.
 
@@ -243,7 +255,7 @@ class Recorder:
         self._file = open(path, "w") if path is not None else None
         if self._file:
             # the header reaches the disk at once: a run killed before its first flush still has it
-            self._file.write(",".join(['"time"'] + [f'"{n}"' for n in self.names]) + "\n")
+            self._file.write(csv_header(self.names))
             self._file.flush()
 
     def observe(self, n: int, t: float, Y: np.ndarray):
@@ -259,12 +271,9 @@ class Recorder:
     def flush(self):
         if not self._file:
             return
-        lines = [
-            ",".join(map(repr, r.tolist()))
-            for r in self.data[self._written - self._base : self.rows - self._base]
-        ]
-        if lines:
-            self._file.write("\n".join(lines) + "\n")
+        text = csv_rows(self.data[self._written - self._base : self.rows - self._base])
+        if text:
+            self._file.write(text)
             self._file.flush()
         self._written = self.rows
         if not self.keep:

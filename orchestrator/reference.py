@@ -158,12 +158,13 @@ class ClosedLoop:
     def atol(self, n, scale):
         return np.array([1e-12, 1e-11, 1e-12, 1e-11, 1e-4, 1e-10] + [1e-10] * (n - 6)) * scale
 
-    def outputs(self, t, X) -> dict:
-        """Every recordable output at one instant, named like the co-simulation's."""
+    def outputs(self, t, X, counters=(0, 0.0, 0, 0.0)) -> dict:
+        """Every recordable output at one instant, named like the co-simulation's; ``counters`` are the
+        controller's event counters up to ``t`` (``event_counters``)."""
         xp, v, xc = X[:5], X[5], X[6:]
         z_r, zdot_r = self.road(t)
         y = self.measurement(t, xp)
-        state = ctl.ControllerState(tuple(xc))
+        state = ctl.ControllerState(tuple(xc), *counters)
         diag = ctl.outputs(state, y, t, self.g)
         u = diag[0]
         vout = valve.outputs(v, u, xp[4], self.vp)
@@ -173,6 +174,22 @@ class ClosedLoop:
         out.update({f"{r['plant']}.{n}": val for n, val in zip(plant.OUTPUTS, pout)})
         out.update({f"{r['valve']}.{n}": val for n, val in zip(valve.OUTPUTS, vout)})
         out.update({f"{r['controller']}.{n}": val for n, val in zip(ctl.DIAGNOSTICS, diag)})
+        return out
+
+    def event_counters(self, ts, Xs) -> list[tuple]:
+        """The controller's event counters at each sample, as the co-simulation counts them per sub-step:
+        the PPF bound broken and the theta_G guard active are evaluated at each sample, and a sample that
+        starts flagged counts once, with the time to the next sample (so at ``t_k`` the counters cover
+        ``[t_0, t_k)``). Counts are of samples here, of RK4 sub-steps in co-simulation: compare the times."""
+        out, nv, tv, ng, tg = [], 0, 0.0, 0, 0.0
+        for k, (t, X) in enumerate(zip(ts, Xs)):
+            out.append((nv, tv, ng, tg))
+            if k + 1 < len(ts):
+                state = ctl.ControllerState(tuple(X[6:]))
+                violated, guarded = core.flags(state, self.measurement(t, X[:5]), t, self.g)
+                dt = ts[k + 1] - t
+                nv, tv = nv + violated, tv + violated * dt
+                ng, tg = ng + guarded, tg + guarded * dt
         return out
 
 
@@ -234,7 +251,7 @@ def simulate(
         error = f"reference stopped: {exc}"
         ts, Xs = np.zeros(0), np.zeros((0, len(X0)))
     wall = time.perf_counter() - t_wall
-    rows = [loop.outputs(t, X) for t, X in zip(ts, Xs)]
+    rows = [loop.outputs(t, X, c) for t, X, c in zip(ts, Xs, loop.event_counters(ts, Xs))]
     signals = {"time": np.asarray(ts)}
     for name in scenario.record:
         signals[name] = np.array([r[name] for r in rows]) if rows else np.zeros(0)
@@ -285,9 +302,11 @@ def _solve_ivp(loop: ClosedLoop, scenario: Scenario, X0, t_eval, tolerances: Tol
 
 
 def write_csv(path: Path, signals: dict, names) -> None:
-    """A results CSV like the recorder's (``repr`` numbers, quoted header)."""
+    """A results CSV like the recorder's (the same writer)."""
+    from .master import csv_header, csv_rows
+
     cols = [signals["time"]] + [signals[n] for n in names]
     with open(path, "w") as f:
-        f.write(",".join(['"time"'] + [f'"{n}"' for n in names]) + "\n")
-        for row in zip(*cols):
-            f.write(",".join(repr(float(v)) for v in row) + "\n")
+        f.write(csv_header(names))
+        if len(cols[0]):
+            f.write(csv_rows(np.column_stack([np.asarray(c, dtype=float) for c in cols])))

@@ -168,10 +168,12 @@ class RunFolder:
         argument: str = "--out",
         overwrite: bool = False,
         resume: bool = False,
+        log: str = "cases.jsonl",
     ):
         self.path = Path(path)
         self.command, self.argument = command, argument
         self.overwrite, self.resume = overwrite, resume
+        self.log = log  #: the file a resumable command appends to (what marks the folder as its own)
         self._locked = False
 
     @property
@@ -184,7 +186,7 @@ class RunFolder:
         else:  # a folder to resume: new, empty, or one that holds what this kind of command wrote
             check_writable(self.path, self.argument, folder=True)
             if self.path.is_dir() and any(self.path.iterdir()):
-                if not any((self.path / m).exists() for m in ("cases.jsonl", LOCK)):
+                if not any((self.path / m).exists() for m in (self.log, LOCK)):
                     raise ScenarioError(
                         self.argument,
                         [f"{str(self.path)!r} is not empty and holds no {self.command} to resume"],

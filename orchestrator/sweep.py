@@ -276,13 +276,19 @@ def load(path) -> Sweep:
 # ---- the payload that travels to the workers --------------------------------------------------------------
 def payload(sweep: Sweep) -> dict:
     """The base scenario and its system, with the FMU files as bytes, self-contained for any worker."""
+    return scenario_payload(sweep.base)
+
+
+def scenario_payload(path: Path) -> dict:
+    """The scenario at ``path`` and its system, with the FMU files as bytes, self-contained for any worker."""
     from . import cosim, scenario
 
-    base = scenario.load(sweep.base)
+    path = Path(path)
+    base = scenario.load(path)
     system, mds, params = cosim.load_system(base)  # builds our FMUs if needed; checks everything once
     fmus = {c.name: c.source.read_bytes() for c in system.components}
     return {
-        "scenario_text": sweep.base.read_text(),
+        "scenario_text": path.read_text(),
         "scenario_name": base.name,
         "ssd_text": system.path.read_text(),
         "fmus": fmus,
@@ -290,7 +296,7 @@ def payload(sweep: Sweep) -> dict:
     }
 
 
-def _materialise(p: dict) -> Path:
+def materialise(p: dict) -> Path:
     """Write the payload's FMUs and SSD into a per-content cache folder on this machine; the scenario path."""
     h = hashlib.sha256()
     for name in sorted(p["fmus"]):
@@ -324,7 +330,7 @@ def run_case(p: dict, case: dict, axes: list, metric_names: list, stop_time) -> 
     try:
         from . import cosim, metrics, scenario
 
-        sc = scenario.load(_materialise(p))
+        sc = scenario.load(materialise(p))
         params = {k: dict(v) for k, v in sc.parameters.items()}
         for name, comp, par in axes:
             params.setdefault(comp, {})[par] = case["values"][name]
@@ -458,10 +464,17 @@ SCHEDULER_TIMEOUT = 20
 
 def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
     """Yield each case's row as it finishes; a task that fails outside ``run_case`` (its worker died) too."""
+    task = (run_case, _axes(sweep), list(sweep.metrics), sweep.stop_time)
+    yield from run_tasks(payload(sweep), todo, task, workers=workers, scheduler=scheduler, progress=progress)
+
+
+def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress):
+    """``task[0](remote payload, case, *task[1:])`` for every case of ``todo`` on Dask worker processes (a
+    local cluster of ``workers``, or the cluster at ``scheduler``); yield each row as it ends, a row for a
+    case whose worker died too. Sweeps and tunings run their cases through here."""
     import dask
     from dask.distributed import Client, LocalCluster
 
-    p = payload(sweep)
     cluster = None
     if scheduler:
         try:
@@ -482,11 +495,11 @@ def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
                 n_workers=workers or os.cpu_count() or 1,
                 threads_per_worker=1,
                 processes=True,
-                dashboard_address=None,
+                dashboard_address="127.0.0.1:0",  # a free port: two clusters at once do not collide
             )
         client = Client(cluster)
     try:
-        yield from _gather_rows(client, sweep, todo, p, progress)
+        yield from _gather_rows(client, todo, p, progress, task)
     finally:
         client.close()
         if cluster is not None:
@@ -502,7 +515,7 @@ def _run_on_dask(sweep: Sweep, todo: list, *, workers, scheduler, progress):
 LOST_CASE_RETRIES = 3
 
 
-def _gather_rows(client, sweep: Sweep, todo: list, p: dict, progress):
+def _gather_rows(client, todo: list, p: dict, progress, task: tuple):
     """Run ``todo`` on the cluster, yield each row as its task ends.
 
     No more cases are handed out than the cluster has worker threads: a worker then holds only the case it
@@ -522,14 +535,7 @@ def _gather_rows(client, sweep: Sweep, todo: list, p: dict, progress):
         if state["remote"] is None or any(f.status != "finished" for f in state["remote"].values()):
             state["remote"] = client.scatter(p, broadcast=True)
         fut = client.submit(
-            run_case,
-            state["remote"],
-            case,
-            _axes(sweep),
-            list(sweep.metrics),
-            sweep.stop_time,
-            key=f"case-{case['case']}-{attempt}",
-            pure=False,
+            task[0], state["remote"], case, *task[1:], key=f"case-{case['case']}-{attempt}", pure=False
         )
         running[fut] = (case, attempt)
 

@@ -6,8 +6,12 @@ the FMUs it loads) and compares exactly: no tolerance, since the chattering loop
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
+import platform
 import random
+import shutil
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -28,6 +32,8 @@ SHIPPED = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if not p.name.st
 def both_paths():
     """Run the body with ``native.select(mode)``; the process's mode is put back afterwards."""
     before = native.mode()
+    if native.library() is None and shutil.which(os.environ.get("CC") or "cc") is None:
+        pytest.skip(f"no C compiler on this machine: the kernels cannot be built ({native.describe()})")
     assert native.library() is not None, f"the kernels do not load here: {native.describe()}"
     yield native.select
     native.select(before)
@@ -57,6 +63,7 @@ def test_controller_kernel_gives_the_python_bits(variant, both_paths):
                 core.outputs(new, y, t, g),
                 core.continuous(state.x, y, t, g),
                 core.step(state, y, t, 1e-3, g),
+                core.flags(state, y, t, g),
             )
         assert got["native"] == got["python"], (variant, state, y, t)
 
@@ -235,6 +242,13 @@ def test_every_shipped_scenario_is_bit_identical_both_ways(tmp_path):
     different = [sc.name for sc in SHIPPED if csv[sc, "python"] != csv[sc, "native"]]
     assert not different
     assert len(SHIPPED) >= 10
+    # and both are the outputs recorded before the redesign and the kernels, where they were recorded
+    recorded = json.loads((ROOT / "tests" / "data" / "recorded-outputs.json").read_text())
+    here = {"machine": platform.machine(), "system": platform.system(), "libc": list(platform.libc_ver())}
+    if here == recorded["platform"]:
+        now = {sc.stem: hashlib.sha256(csv[sc, "native"]).hexdigest() for sc in SHIPPED}
+        moved = [k for k, sha in recorded["results_csv_sha256"].items() if now.get(k) != sha]
+        assert not moved, f"results.csv differs from the recorded outputs: {moved}"
 
 
 def test_the_kernel_mode_is_checked_before_any_work(tmp_path):

@@ -78,3 +78,20 @@ def test_compute_on_a_synthetic_run():
     assert m["max_abs_rsd"] == pytest.approx(0.5) and m["max_rtf"] == pytest.approx(0.2)
     assert m["rms_command"] == pytest.approx(3.0) and m["max_abs_command"] == pytest.approx(3.0)
     assert m["settling_time"] == pytest.approx(math.log(50), abs=1e-3)
+
+
+def test_compare_flags_a_variant_whose_cosimulation_is_off_its_reference():
+    from pneucosim.orchestrator import compare
+
+    result = {
+        "variants": {"passive": {"rms_acceleration": 1.0}, "back_ppf": {"rms_acceleration": 0.957}},
+        "reference": {"passive": {"rms_acceleration": 0.99}, "back_ppf": {"rms_acceleration": 0.531}},
+    }
+    d = compare.agreement(result)
+    assert d["passive"] == pytest.approx(100 * (1.0 / 0.99 - 1)) and d["back_ppf"] == pytest.approx(
+        80.2, abs=0.1
+    )
+    assert compare.flagged(result) == ["back_ppf"]
+    table = compare.agreement_table(result)
+    assert "| Back-PPF | 0.957 | 0.531 | **+80.2 %, over 3 %** |" in table
+    assert "| Passive | 1.000 | 0.990 | +1.0 % |" in table

@@ -119,6 +119,7 @@ def _load(path: Path):
         "pnc_controller_advance": (i, p, p, p, d, d, lp, ctypes.POINTER(d)),
         "pnc_controller_continuous": (i, p, p, p, d, p, p),
         "pnc_controller_outputs": (i, p, p, p, d, p),
+        "pnc_controller_flags": (i, p, p, p, d, p),
         "pnc_plant_advance": (p, d, p, d, p),
         "pnc_loop_rhs": (i, p, p, p, d, p, d, d, p),
         "pnc_reference_dop853": (

@@ -404,6 +404,14 @@ int pnc_controller_outputs(int variant, const double *gp, const double *x, const
     return 0;
 }
 
+/* core.flags: whether the PPF bound (40) is broken and the theta_G guard active at one instant */
+int pnc_controller_flags(int variant, const double *gp, const double *x, const double *y, double t, int *flags)
+{
+    double d[MAX_STATES], u;
+    controller_rhs(variant, t, x, y, (const Gains *)gp, d, &u, flags, flags + 1);
+    return 0;
+}
+
 /* ---- fmus/plant.py -------------------------------------------------------------------------------- */
 
 /* plant.rhs; returns 1 where the Python one raises (bellow collapsed) */

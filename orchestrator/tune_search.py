@@ -1,0 +1,209 @@
+"""The search of ``pneucosim tune`` (``tune.py`` defines the spec, the evaluation and the score): seeded
+differential evolution proposing candidates, a population at a time evaluated as Dask tasks, every finished
+evaluation appended to ``evaluations.jsonl`` and read back instead of run again when the same tuning is
+re-run into the same folder; at the end ``tuning.json``, ``convergence.png`` and ``tuned.toml``."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+from .tune import FAILED, Tuning, evaluate
+
+LOG = "evaluations.jsonl"
+
+
+def context(t: Tuning, p: dict) -> str:
+    """A hash of everything an evaluation depends on: the FMUs, the system, the base scenario, the spec."""
+    h = hashlib.sha256()
+    for name in sorted(p["fmus"]):
+        h.update(name.encode() + hashlib.sha256(p["fmus"][name]).digest())
+    h.update(p["ssd_text"].encode() + p["scenario_text"].encode())
+    spec = {k: v for k, v in vars(t).items() if k not in ("base", "path", "budget")}
+    h.update(json.dumps(spec, sort_keys=True, default=repr).encode())
+    return h.hexdigest()[:16]
+
+
+def _case(t: Tuning, ctx: str, x) -> dict:
+    values = {prm.name: prm.value(float(u)) for prm, u in zip(t.params, x)}
+    key = hashlib.sha256((ctx + json.dumps(values, sort_keys=True)).encode()).hexdigest()[:12]
+    return {"case": key, "values": values}
+
+
+def _read_log(path: Path, ctx: str) -> dict:
+    rows = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+            except ValueError:  # a line cut short by a kill
+                continue
+            if row.get("context") == ctx:
+                rows[row["case"]] = row
+    return rows
+
+
+def _start(t: Tuning, base_values: dict):
+    """The base scenario's values of the tuned parameters as a point of the unit cube (clipped)."""
+    x = []
+    for prm in t.params:
+        v = min(max(float(base_values[prm.name]), prm.low), prm.high)
+        u = (
+            (math.log(v / prm.low) / math.log(prm.high / prm.low))
+            if prm.log
+            else (v - prm.low) / (prm.high - prm.low)
+        )
+        x.append(min(max(u, 0.0), 1.0))
+    return x
+
+
+def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) -> dict:
+    """Tune; write the results into ``out_dir``; return the summary (``tuning.json``)."""
+    from scipy.optimize import differential_evolution
+
+    from . import cosim, scenario
+    from .sweep import run_tasks, scenario_payload
+
+    out_dir = Path(out_dir)
+    p = scenario_payload(t.base)
+    ctx = context(t, p)
+    done = _read_log(out_dir / LOG, ctx)
+    _, mds, params = cosim.load_system(scenario.load(t.base))
+    base_values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
+    base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
+    history: list[dict] = []
+    pop = t.population()
+    state = {"best": None, "generation": 0}
+
+    def evaluate_all(_func, xs):
+        cases = [_case(t, ctx, x) for x in xs]
+        todo = list({c["case"]: c for c in cases if c["case"] not in done}.values())
+        if todo:
+            with open(out_dir / LOG, "a") as log:
+                for row in run_tasks(
+                    p, todo, (evaluate, t), workers=workers, scheduler=scheduler, progress=None
+                ):
+                    row["context"] = ctx
+                    log.write(json.dumps(row) + "\n")
+                    log.flush()
+                    done[row["case"]] = row
+        scores = []
+        for c in cases:
+            row = done[c["case"]]
+            history.append(row)
+            s = row["score"] if row.get("score") is not None else FAILED
+            scores.append(s)
+            if state["best"] is None or s < state["best"]["score_value"]:
+                state["best"] = {**row, "score_value": s}
+        state["generation"] += 1
+        if not quiet:
+            b = state["best"]
+            print(
+                f"  generation {state['generation']}: {len(history)} evaluations ({len(todo)} run now), "
+                f"best score {b['score_value']:.4g}",
+                file=sys.stderr,
+                flush=True,
+            )
+        return scores
+
+    res = differential_evolution(
+        lambda x: FAILED,  # never called: evaluate_all computes every score (a population at a time)
+        bounds=[(0.0, 1.0)] * len(t.params),
+        x0=_start(t, base_values),
+        popsize=max(1, math.ceil(pop / len(t.params))),
+        maxiter=max(1, t.budget // pop - 1),
+        seed=t.seed,
+        workers=evaluate_all,
+        updating="deferred",
+        polish=False,
+        tol=0.0,
+        atol=0.0,
+    )
+    best = state["best"]
+    summary = {
+        "base": str(t.base),
+        "params": [vars(prm) for prm in t.params],
+        "best": {prm.name: best[prm.name] for prm in t.params},
+        "score": best["score_value"],
+        "runs": best.get("runs"),
+        "penalties": best.get("penalties"),
+        "evaluations": len(history),
+        "run_now": sum(1 for r in history if r is not None),
+        "generations": state["generation"],
+        "optimizer": {"method": "scipy.optimize.differential_evolution", "message": str(res.message)},
+        "context": ctx,
+    }
+    (out_dir / "tuning.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    convergence_plot(history, out_dir / "convergence.png")
+    write_scenario(t, summary["best"], out_dir / "tuned.toml", score=summary["score"])
+    return summary
+
+
+def convergence_plot(history: list[dict], path: Path) -> Path:
+    from .report import pyplot
+
+    plt = pyplot()
+    scores = [r["score"] if r.get("score") is not None else FAILED for r in history]
+    best, b = [], math.inf
+    for s in scores:
+        b = min(b, s)
+        best.append(b)
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.semilogy(
+        range(1, len(scores) + 1), [min(s, FAILED) for s in scores], ".", ms=3, alpha=0.4, label="candidate"
+    )
+    ax.semilogy(range(1, len(best) + 1), best, "-", lw=1.5, label="best so far")
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel("robust score (worst RMS acc. + penalties)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def _toml_tables(data: dict, prefix: str = "") -> list[str]:
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            name = f"{prefix}{k}"
+            sub = _toml_tables(v, name + ".")
+            if any(not isinstance(x, dict) for x in v.values()):
+                lines += ["", f"[{name}]"]
+            lines += sub
+    return lines
+
+
+def write_scenario(t: Tuning, values: dict, path: Path, *, score: float) -> Path:
+    """The base scenario with the tuned values, as a scenario file at ``path`` (its system path rewritten
+    relative to ``path``)."""
+    import tomllib
+
+    data = tomllib.loads(Path(t.base).read_text())
+    system = (Path(t.base).parent / data["system"]).resolve()
+    data["system"] = os.path.relpath(system, Path(path).resolve().parent)
+    data.setdefault("parameters", {}).setdefault(t.component, {}).update(values)
+    data["description"] = f"{data.get('description', t.base.stem)}; tuned by pneucosim tune"
+    head = [
+        f"# {Path(t.base).name} with {', '.join(values)} tuned by `pneucosim tune` (robust score {score:.4g}:",
+        "# worst RMS body acceleration of co-simulation at h and h/4 and the reference, plus penalties)",
+    ]
+    Path(path).write_text("\n".join(head + _toml_tables(data)) + "\n")
+    return Path(path)
