@@ -73,8 +73,15 @@ def kernel(g: ControllerGains):
     return k
 
 
+def _fits(k, x, y) -> bool:
+    """The state and measurement have the lengths the kernel reads (else Python, which says what is wrong)."""
+    return len(x) == k[3] and len(y) >= 5
+
+
 def _advance_native(k, state: ControllerState, y, t: float, dt: float):
     lib, code, garr, n = k
+    if not _fits(k, state.x, y):
+        return None
     x = native.doubles(state.x)
     counts, h = (ctypes.c_long * 2)(), ctypes.c_double()
     if lib.pnc_controller_advance(code, garr, x, native.doubles(y), t, dt, counts, ctypes.byref(h)):
@@ -122,7 +129,7 @@ def continuous(x, y, t: float, g: ControllerGains):
     same derivatives with ``y`` held.
     """
     k = kernel(g)
-    if k is not None:
+    if k is not None and _fits(k, x, y):
         lib, code, garr, n = k
         u, dx = ctypes.c_double(), (ctypes.c_double * max(1, n))()
         lib.pnc_controller_continuous(
@@ -181,7 +188,7 @@ def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGai
 def flags(state: ControllerState, y, t: float, g: ControllerGains) -> tuple[bool, bool]:
     """``(PPF bound broken, theta_G guard active)`` at one instant: what ``advance`` counts per sub-step."""
     k = kernel(g)
-    if k is not None:
+    if k is not None and _fits(k, state.x, y):
         lib, code, garr, _ = k
         out = (ctypes.c_int * 2)()
         lib.pnc_controller_flags(code, garr, native.doubles(state.x), native.doubles(y), t, out)
@@ -201,7 +208,7 @@ def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains)
 def outputs(state: ControllerState, y, t: float, g: ControllerGains) -> list[float]:
     """Diagnostics in the order of ``DIAGNOSTICS`` at time ``t`` for measurement ``y``."""
     k = kernel(g)
-    if k is not None:
+    if k is not None and _fits(k, state.x, y):
         lib, code, garr, _ = k
         out = (ctypes.c_double * 11)()
         lib.pnc_controller_outputs(code, garr, native.doubles(state.x), native.doubles(y), t, out)
@@ -268,6 +275,8 @@ class Stepper:
     @state.setter
     def state(self, state: ControllerState) -> None:
         self._state = state
+        if self._k is not None and len(state.x) != self._k[3]:
+            raise ValueError(f"controller state of {len(state.x)} values; the variant has {self._k[3]}")
         if self._k is not None:
             self._x = native.doubles(state.x)
             self._counters = [
@@ -284,7 +293,7 @@ class Stepper:
             return
         lib, code, garr, n = self._k
         ctypes.memmove(self._prev, self._x, 8 * n)
-        self._y[:] = y
+        self._y[:] = y[:5]
         if lib.pnc_controller_advance(
             code, garr, self._x, self._y, t, dt, self._counts, ctypes.byref(self._h)
         ):
@@ -301,7 +310,7 @@ class Stepper:
         if self._k is None:
             return outputs(self._state, y, t, self.gains)
         lib, code, garr, _ = self._k
-        self._y[:] = y
+        self._y[:] = y[:5]
         lib.pnc_controller_outputs(code, garr, self._x, self._y, t, self._out)
         c = self._counters
         return [*self._out, float(c[0]), c[1], float(c[2]), c[3]]

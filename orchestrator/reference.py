@@ -100,6 +100,7 @@ class ClosedLoop:
         _, code, parr, varr, garr = self._native
         lib = native.library()
         n, t_eval = len(X0), np.ascontiguousarray(t_eval, dtype=float)
+        rtol = max(float(rtol), 100 * np.finfo(float).eps)  # solve_ivp's floor on rtol, as scipy applies it
         coef = np.array(dop.A + dop.B + dop.C + dop.E3 + dop.E5 + dop.D)
         rp = self.road.p
         road = np.array([rp.amplitude, rp.frequency, rp.bump_height, rp.bump_length, rp.bump_start, rp.speed])
@@ -233,7 +234,13 @@ def simulate(
     X0 = loop.initial(scenario.start_time)
     t_wall = time.perf_counter()
     error = None
-    native_solve = tolerances.method == "DOP853" and tolerances.integrator == "native" and loop.native
+    native_solve = (
+        tolerances.method == "DOP853"
+        and tolerances.integrator == "native"
+        and loop.native
+        and len(X0) <= 64  # the kernel's state limit
+        and scenario.stop_time > scenario.start_time
+    )
     integrator = "pneucosim kernels" if native_solve else "scipy solve_ivp"
     try:
         if native_solve:

@@ -50,9 +50,10 @@ BOUNDS = {
     **{k: (1e-3, 10.0, True) for k in ("varsigma2", "varsigma3", "varsigmaG")},
     "rho_m": (30.0, 3000.0, True),
     "o_m": (0.1, 1.0, False),
-    "lambda_0": (0.051, 0.5, True),
-    "lambda_inf": (1e-3, 0.05, True),
-    "gamma": (0.1, 20.0, True),
+    # the PPF: lambda_0 above |e_1(0)|/tau (5 cm / 0.98); a candidate with lambda_inf >= lambda_0 is refused
+    "lambda_0": (0.052, 10.0, True),
+    "lambda_inf": (1e-3, 0.5, True),
+    "gamma": (0.01, 20.0, True),
     "guard_fraction": (0.01, 0.9, False),
     **{k: (1e-3, 100.0, True) for k in ("s_x1", "s_x2", "s_x5")},
 }

@@ -30,6 +30,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
+import threading
 from dataclasses import fields
 from pathlib import Path
 
@@ -44,6 +45,7 @@ SUFFIX = ".dll" if sys.platform == "win32" else (".dylib" if sys.platform == "da
 ROAD_CALLBACK = ctypes.CFUNCTYPE(None, ctypes.c_double, ctypes.POINTER(ctypes.c_double))
 POLL_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int)
 
+_LOAD_LOCK = threading.Lock()
 _state = {"mode": None, "lib": None, "why": None, "loaded": False}
 
 
@@ -156,11 +158,13 @@ def library():
     if m == "python":
         return None
     if not _state["loaded"]:
-        _state["loaded"] = True
-        try:
-            _state["lib"] = _load(locate())
-        except (KernelError, OSError) as exc:
-            _state["why"] = str(exc)
+        with _LOAD_LOCK:  # one thread compiles and loads; the others wait for it
+            if not _state["loaded"]:
+                try:
+                    _state["lib"] = _load(locate())
+                except (KernelError, OSError) as exc:
+                    _state["why"] = str(exc)
+                _state["loaded"] = True
     if _state["lib"] is None and m == "native":
         raise KernelError(f"PNEUCOSIM_KERNELS=native, but the kernels cannot be loaded: {_state['why']}")
     return _state["lib"]

@@ -44,9 +44,11 @@ enum { N_PROPOSED = 51, N_CFC = 7, MAX_STATES = 51 };
 
 /* ---- fmus/integrators.py ------------------------------------------------------------------------- */
 
+/* -1 where the count is not a number or beyond what a step can take: the caller hands the step to Python */
 static int substeps(double dt, double max_step)
 {
     double n = ceil(dt / max_step - 1e-9);
+    if (!(n < 1e9)) return -1;
     return n < 1.0 ? 1 : (int)n;
 }
 
@@ -320,6 +322,7 @@ int pnc_controller_advance(int variant, const double *gp, double *x, const doubl
 {
     const Gains *g = (const Gains *)gp;
     int n = substeps(dt, g->max_internal_step), nx = n_states(variant);
+    if (n < 0) return 1;
     double h = dt / n, hh = 0.5 * h, h6 = h / 6.0;
     double k1[MAX_STATES], k2[MAX_STATES], k3[MAX_STATES], k4[MAX_STATES], xs[MAX_STATES], u;
     int violated, guarded, dummy;
@@ -439,6 +442,7 @@ int pnc_plant_advance(const double *pp, double t, double *x, double dt, const do
 {
     const Plant *p = (const Plant *)pp;
     int n = substeps(dt, p->max_internal_step);
+    if (n < 0) return 1;
     double h = dt / n, hh = 0.5 * h, h6 = h / 6.0;
     double k1[5], k2[5], k3[5], k4[5], xs[5];
     for (int i = 0; i < n; i++) {

@@ -1,0 +1,90 @@
+"""Tuning throughput (evaluations per minute) with 1 and 2 Dask worker processes, and their ratio.
+
+Each evaluation is the robust objective's three runs (co-simulation at h and h/4, the reference) of the
+paper scenario shortened to ``--stop`` seconds. The cluster is started and warmed before timing; each
+measurement is a fresh tuning folder on the warm cluster.
+
+    .venv/bin/python benchmarks/bench_tune.py [--stop 2.0] [--budget 16] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from pneucosim.orchestrator import tune, tune_search  # noqa: E402
+
+from benchmarks.common import machine, write  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--stop", type=float, default=2.0)
+    ap.add_argument("--budget", type=int, default=16)
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args(argv)
+    from dask.distributed import LocalCluster
+
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "short.toml"
+        text = (ROOT / "scenarios" / "paper-sine.toml").read_text()
+        text = text.replace(
+            'system = "paper-loop.ssd"', f'system = "{ROOT / "scenarios" / "paper-loop.ssd"}"'
+        )
+        base.write_text(text.replace("stop_time = 10.0", f"stop_time = {a.stop}"))
+        t = tune.from_command_line(str(base), "k1,k2,omegaG,guard_fraction", a.budget, 1)
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            cluster = LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0"
+            )
+            startup = time.perf_counter() - t0
+            try:
+                address = cluster.scheduler_address
+                tune_search.run(t, _folder(tmp, workers, "warm"), scheduler=address, quiet=True)
+                times, evaluations = [], 0
+                for r in range(a.repeats):
+                    t1 = time.perf_counter()
+                    summary = tune_search.run(t, _folder(tmp, workers, r), scheduler=address, quiet=True)
+                    times.append(time.perf_counter() - t1)
+                    evaluations = summary["evaluations"]
+            finally:
+                cluster.close()
+            med = statistics.median(times)
+            rows[workers] = {
+                "cluster_startup_s": startup,
+                "runs_s": times,
+                "median_s": med,
+                "evaluations": evaluations,
+                "evaluations_per_minute": 60.0 * evaluations / med,
+            }
+            print(
+                f"{workers} worker(s): {60.0 * evaluations / med:6.1f} evaluations/min ({evaluations} of "
+                f"{a.stop} s in {med:.2f} s, median of {a.repeats}; cluster start-up {startup:.1f} s)",
+                flush=True,
+            )
+    ratio = rows[2]["evaluations_per_minute"] / rows[1]["evaluations_per_minute"]
+    print(f"speed-up 2 vs 1 worker: {ratio:.2f}x")
+    path = write(
+        "bench_tune", {"machine": machine(), "stop_time": a.stop, "rows": rows, "speedup_2_vs_1": ratio}
+    )
+    print(f"wrote {path}")
+    return 0
+
+
+def _folder(tmp: str, workers: int, run) -> Path:
+    path = Path(tmp) / f"w{workers}-{run}"
+    path.mkdir()
+    return path
+
+
+if __name__ == "__main__":
+    sys.exit(main())
