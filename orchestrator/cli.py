@@ -201,10 +201,17 @@ def _cmd_compare(args) -> int:
     out = Path(args.out) if args.out else _default_out(f"{sc.name}-compare")
     if args.readme and not Path(args.readme).is_file():
         raise ScenarioError("--readme", [f"{args.readme!r}: no such file"])
+    if args.tuned:
+        scenario.load(args.tuned)  # a scenario file, checked before any work
     progress = (lambda v: print(f"  {v} done", file=sys.stderr)) if not args.quiet else None
     with RunFolder(out, "compare", overwrite=args.overwrite):
         result = compare.compare(
-            sc, variants, out_dir=out / "runs", with_reference=not args.no_reference, progress=progress
+            sc,
+            variants,
+            out_dir=out / "runs",
+            with_reference=not args.no_reference,
+            progress=progress,
+            tuned=args.tuned,
         )
         files = compare.write(result, out)
     print(compare.markdown_block(result))
@@ -410,6 +417,7 @@ def make_parser() -> argparse.ArgumentParser:
     _overwrite(p)
     p.add_argument("--readme", help="update the generated comparison block of this page (docs/results.md)")
     p.add_argument("--no-reference", action="store_true", help="skip the monolithic reference per variant")
+    p.add_argument("--tuned", help="one more row: the controller with this scenario file's parameters")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_cmd_compare)
 

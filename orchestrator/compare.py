@@ -22,6 +22,7 @@ LABELS = {
     "back_cfc": "Back-CFC",
     "back_ppf": "Back-PPF",
     "proposed": "Proposed (Table 2)",
+    "tuned": "Proposed (tuned)",
 }
 #: (key, column title, format)
 COLUMNS = (
@@ -64,6 +65,15 @@ def _reductions(results: dict):
             m["reduction_vs_passive"] = 100.0 * (1.0 - m["rms_acceleration"] / ref)
 
 
+def tuned_scenario(sc: Scenario, tuned: Path, controller: str = "controller") -> Scenario:
+    """``sc`` with the controller parameters of the scenario file ``tuned`` (a ``pneucosim tune`` result)."""
+    from . import scenario
+
+    params = {k: dict(v) for k, v in sc.parameters.items()}
+    params[controller] = {**params.get(controller, {}), **scenario.load(tuned).parameters.get(controller, {})}
+    return sc.with_changes(parameters=params, name=f"{sc.name}-tuned")
+
+
 def compare(
     sc: Scenario,
     variants=VARIANTS,
@@ -71,8 +81,10 @@ def compare(
     out_dir: Path | None = None,
     with_reference: bool = True,
     progress=None,
+    tuned: Path | None = None,
 ) -> dict:
-    """Co-simulate every variant (and solve its monolithic reference); return metrics and signals.
+    """Co-simulate every variant (and solve its monolithic reference); return metrics and signals. With
+    ``tuned`` (a scenario file), one more row: the controller with that file's parameters.
 
     The reference separates what the controller does from what the co-simulation's coupling delay (about
     two communication steps around the loop with Jacobi) does to it.
@@ -80,8 +92,10 @@ def compare(
     from . import reference
 
     results, signals, refs = {}, {}, {}
-    for v in variants:
-        vs = variant_scenario(sc, v)
+    runs = [(v, variant_scenario(sc, v)) for v in variants]
+    if tuned is not None:
+        runs.append(("tuned", tuned_scenario(sc, Path(tuned))))
+    for v, vs in runs:
         run = cosim.simulate(vs, out_dir=(Path(out_dir) / v) if out_dir else None)
         checkpoint()
         results[v], signals[v] = _metrics(run), run.signals
@@ -195,6 +209,16 @@ def _claims(r: dict) -> list:
         ("ranking by RMS acceleration", "proposed best", " < ".join(LABELS[v] for v in by_acc)),
         ("PPF bounds kept (proposed)", "yes", f"{p.get('ppf_violations_sampled', 0)} samples outside"),
     ]
+    if "tuned" in r:
+        t = r["tuned"]
+        rows.insert(
+            1,
+            (
+                "RMS body acceleration, proposed **tuned** (`pneucosim tune`) vs passive",
+                "—",
+                f"{t['reduction_vs_passive']:+.1f} % ({t['rms_acceleration']:.3f} m/s²)",
+            ),
+        )
     return rows
 
 

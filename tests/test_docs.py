@@ -58,7 +58,7 @@ def test_every_fmu_has_its_generated_block_on_the_fmu_page_and_nowhere_else():
 @pytest.mark.integration
 def test_compare_writes_five_variants_and_the_results_page_is_current(tmp_path):
     sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
-    result = compare.compare(sc)
+    result = compare.compare(sc, tuned=ROOT / "scenarios" / "paper-sine-tuned.toml")
     files = compare.write(result, tmp_path)
     names = {f.name for f in files}
     assert {
@@ -70,12 +70,12 @@ def test_compare_writes_five_variants_and_the_results_page_is_current(tmp_path):
         "compare_rtf.png",
         "compare_voltage.png",
     } <= names
-    assert list(result["variants"]) == list(compare.VARIANTS) and list(result["reference"]) == list(
-        compare.VARIANTS
-    )
+    rows = [*compare.VARIANTS, "tuned"]
+    assert list(result["variants"]) == rows and list(result["reference"]) == rows
     text = RESULTS_PAGE.read_text()
     assert compare.render_readme(text, result) == text, (
-        "run: pneucosim compare scenarios/paper-sine.toml --readme docs/results.md"
+        "run: pneucosim compare scenarios/paper-sine.toml --tuned scenarios/paper-sine-tuned.toml "
+        "--readme docs/results.md"
     )
 
 
