@@ -278,6 +278,8 @@ def _cmd_tune(args) -> int:
             t = tune.Tuning(**{**vars(t), "budget": args.budget})
     elif args.params:
         t = tune.from_command_line(args.spec, args.params, args.budget or 200, args.seed)
+        if args.min_adaptation is not None:
+            t = tune.Tuning(**{**vars(t), "min_adaptation": args.min_adaptation})
     else:
         raise ScenarioError("--params", ["a scenario needs --params NAME[,NAME...] (or give a tuning file)"])
     out = Path(args.out)
@@ -436,6 +438,11 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", help="comma-separated controller parameters to tune (default bounds)")
     p.add_argument("--budget", type=int, help="evaluations, about (default 200, or the file's)")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument(
+        "--min-adaptation",
+        type=float,
+        help="least relative movement of |theta_G| each run must show (default 0.05; 0: no constraint)",
+    )
     p.add_argument("--workers", type=int, help="local Dask worker processes (default: one per CPU)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (instead of local workers)")
     p.add_argument("--out", required=True, help="output folder; the same tuning into it resumes")

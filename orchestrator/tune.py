@@ -87,6 +87,9 @@ class Tuning:
     settle: float = 0.5  #: [s] RSD counts from here
     max_guard_fraction: float = 0.05
     max_spread: float = 0.03  #: largest relative spread of the runs' RMS acceleration before a penalty
+    #: the theta_G adaptation must move |theta_G| by at least this fraction of its start in every run: a
+    #: tuning may not win by freezing the adaptation (0 turns the constraint off)
+    min_adaptation: float = 0.05
     path: Path | None = field(default=None, compare=False)
 
     def population(self) -> int:
@@ -121,12 +124,13 @@ def load(path) -> Tuning:
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ScenarioError(path, [str(exc)]) from exc
     allowed = {"base", "budget", "seed", "param", "finer", "reference", "max_spread", "max_guard_fraction"}
+    allowed |= {"min_adaptation"}
     unknown = sorted(set(data) - allowed)
     if unknown or "base" not in data or not data.get("param"):
         raise ScenarioError(path, [f"keys {unknown} unknown (allowed: {sorted(allowed)})"] if unknown else
                             ["needs base = \"scenario.toml\" and at least one [[param]] with a name"])  # fmt: skip
     params = tuple(_param(p.get("name", ""), p, str(path)) for p in data["param"])
-    kw = {k: data[k] for k in ("budget", "seed", "finer", "reference", "max_spread", "max_guard_fraction")}
+    kw = {k: data[k] for k in sorted(allowed - {"base", "param"}) if k in data}
     return _checked(Tuning((path.parent / data["base"]).resolve(), params, path=path, **kw))
 
 
@@ -166,7 +170,14 @@ def evaluate(p: dict, case: dict, t: Tuning) -> dict:
         params = {k: dict(v) for k, v in sc.parameters.items()}
         params.setdefault(t.component, {}).update(case["values"])
         record = tuple(
-            dict.fromkeys((*sc.record, "controller.guard_active_time", "controller.ppf_violations"))
+            dict.fromkeys(
+                (
+                    *sc.record,
+                    "controller.guard_active_time",
+                    "controller.ppf_violations",
+                    "controller.thetaG_norm",
+                )
+            )
         )
         sc = sc.with_changes(parameters=params, record=record)
         runs = {}
@@ -177,8 +188,10 @@ def evaluate(p: dict, case: dict, t: Tuning) -> dict:
             after = r.signals["time"] >= t.settle
             m["max_abs_rsd_settled"] = float(abs(r.signals["plant.RSD"][after]).max()) if after.any() else 0.0
             m["guard_fraction"] = _guard_fraction(r.signals)
+            m["adaptation"] = _adaptation(r.signals)
             runs[label] = {k: m.get(k) for k in ("rms_acceleration", "max_rtf", "max_abs_rsd_settled",
-                                                  "guard_fraction", "ppf_violations", "complete")}  # fmt: skip
+                                                  "guard_fraction", "adaptation", "ppf_violations",
+                                                  "complete")}  # fmt: skip
         row["runs"] = runs
         row["score"], row["penalties"] = score(t, runs)
         row["status"] = "ok"
@@ -193,6 +206,12 @@ def _guard_fraction(signals) -> float:
     g, time_ = signals["controller.guard_active_time"], signals["time"]
     duration = float(time_[-1] - time_[0]) if len(time_) > 1 else 0.0
     return float(g[-1]) / duration if duration > 0 else 0.0
+
+
+def _adaptation(signals) -> float:
+    """How far the theta_G adaptation moved: max |(|theta_G(t)| - |theta_G(0)|)| / |theta_G(0)|."""
+    th = signals["controller.thetaG_norm"]
+    return float(max(abs(v - th[0]) for v in th) / th[0]) if len(th) and th[0] > 0 else 0.0
 
 
 #: score of a candidate whose runs fail: worse than any loop that runs
@@ -211,5 +230,6 @@ def score(t: Tuning, runs: dict) -> tuple[float, dict]:
         "guard": sum(max(0.0, r["guard_fraction"] - t.max_guard_fraction) for r in runs.values()),
         "ppf": float(sum(1 for r in runs.values() if r["ppf_violations"])),
         "spread": max(0.0, (max(rms) - min(rms)) / min(rms) - t.max_spread) if min(rms) > 0 else 1.0,
+        "adaptation": sum(max(0.0, t.min_adaptation - r.get("adaptation", 0.0)) for r in runs.values()),
     }
     return worst + 10.0 * sum(pen.values()), pen

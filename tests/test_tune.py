@@ -55,13 +55,14 @@ def test_a_tuning_file_with_unknown_keys_or_empty_bounds_is_refused(tmp_path, ca
     assert "k1: bounds [5.0, 1.0] (log) are empty" in capsys.readouterr().err
 
 
-def _runs(rms, rtf=0.5, rsd=0.5, guard=0.0, ppf=0):
+def _runs(rms, rtf=0.5, rsd=0.5, guard=0.0, ppf=0, adaptation=0.5):
     return {
         f"run{i}": {
             "rms_acceleration": r,
             "max_rtf": rtf,
             "max_abs_rsd_settled": rsd,
             "guard_fraction": guard,
+            "adaptation": adaptation,
             "ppf_violations": ppf,
             "complete": True,
         }
@@ -77,9 +78,27 @@ def test_the_robust_score_is_the_worst_run_plus_penalties():
     s, pen = tune.score(t, _runs([0.2, 0.2, 0.2], rtf=1.1, guard=0.15))
     assert pen["rtf"] == pytest.approx(0.3) and pen["guard"] == pytest.approx(0.3)
     assert tune.score(t, _runs([0.2, 0.2, 0.2], ppf=3))[1]["ppf"] == 3.0
+    # a frozen adaptation (|theta_G| moved 1 % where 5 % is asked) is penalised in every run
+    s, pen = tune.score(t, _runs([0.2, 0.2, 0.2], adaptation=0.01))
+    assert pen["adaptation"] == pytest.approx(0.12) and s == pytest.approx(0.2 + 1.2)
+    assert tune.score(tune.Tuning(PAPER, (), min_adaptation=0.0), _runs([0.2] * 3, adaptation=0.0))[0] == 0.2
     failed = _runs([0.2, 0.2, 0.2])
     failed["run1"]["complete"] = False
     assert tune.score(t, failed)[0] == tune.FAILED
+
+
+def test_a_tuning_file_needs_only_its_base_and_parameters(tmp_path):
+    base = _short(tmp_path)
+    spec = tmp_path / "t.toml"
+    spec.write_text(
+        f'base = "{base.name}"\n[[param]]\nname = "k1"\n[[param]]\nname = "x"\nlow = 1.0\nhigh = 2.0\n'
+    )
+    with pytest.raises(Exception, match="'x' is not a parameter of controller"):
+        tune.load(spec)
+    spec.write_text(f'base = "{base.name}"\nmin_adaptation = 0.0\n[[param]]\nname = "k1"\nlog = false\n')
+    t = tune.load(spec)
+    assert t.base == base.resolve() and t.budget == 200 and t.min_adaptation == 0.0
+    assert t.params == (tune.Param("k1", 1.0, 300.0, False),)
 
 
 def _tune(base: Path, out: Path, *extra) -> list[str]:
