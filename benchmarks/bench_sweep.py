@@ -11,7 +11,6 @@ import argparse
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -19,7 +18,7 @@ sys.path.insert(0, str(ROOT))
 
 from pneucosim.orchestrator import sweep as sw  # noqa: E402
 
-from benchmarks.common import machine, write  # noqa: E402
+from benchmarks.common import machine, on_warm_cluster, write  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -27,40 +26,29 @@ def main(argv=None) -> int:
     ap.add_argument("--stop", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args(argv)
-    from dask.distributed import LocalCluster
-
     base = sw.load(ROOT / "scenarios" / "sweep-mass-road.toml")
     sweep = base.__class__(**{**base.__dict__, "stop_time": a.stop})
     n = len(sweep.cases())
     rows = {}
-    for workers in (1, 2):
-        t0 = time.perf_counter()
-        cluster = LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-        )
-        startup = time.perf_counter() - t0
-        try:
-            with tempfile.TemporaryDirectory() as tmp:
-                sw.run(sweep, Path(tmp) / "warm", scheduler=cluster.scheduler_address)
-                times = []
-                for r in range(a.repeats):
-                    t = time.perf_counter()
-                    sw.run(sweep, Path(tmp) / f"run{r}", scheduler=cluster.scheduler_address)
-                    times.append(time.perf_counter() - t)
-        finally:
-            cluster.close()
-        med = statistics.median(times)
-        rows[workers] = {
-            "cluster_startup_s": startup,
-            "runs_s": times,
-            "median_s": med,
-            "cases_per_minute": 60.0 * n / med,
-        }
-        print(
-            f"{workers} worker(s): {60.0 * n / med:6.1f} cases/min ({n} cases of {a.stop} s in {med:.2f} s, "
-            f"median of {a.repeats}; cluster start-up {startup:.1f} s)",
-            flush=True,
-        )
+    with tempfile.TemporaryDirectory() as tmp:
+        for workers in (1, 2):
+            startup, times = on_warm_cluster(
+                workers,
+                lambda address, r, w=workers: sw.run(sweep, Path(tmp) / f"w{w}-{r}", scheduler=address),
+                a.repeats,
+            )
+            med = statistics.median(times)
+            rows[workers] = {
+                "cluster_startup_s": startup,
+                "runs_s": times,
+                "median_s": med,
+                "cases_per_minute": 60.0 * n / med,
+            }
+            print(
+                f"{workers} worker(s): {60.0 * n / med:6.1f} cases/min ({n} cases of {a.stop} s in {med:.2f} s, "
+                f"median of {a.repeats}; cluster start-up {startup:.1f} s)",
+                flush=True,
+            )
     ratio = rows[2]["cases_per_minute"] / rows[1]["cases_per_minute"]
     print(f"speed-up 2 vs 1 worker: {ratio:.2f}x")
     path = write(

@@ -13,7 +13,6 @@ import argparse
 import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -21,7 +20,7 @@ sys.path.insert(0, str(ROOT))
 
 from pneucosim.orchestrator import tune, tune_search  # noqa: E402
 
-from benchmarks.common import machine, write  # noqa: E402
+from benchmarks.common import machine, on_warm_cluster, write  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -30,8 +29,6 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=int, default=16)
     ap.add_argument("--repeats", type=int, default=3)
     a = ap.parse_args(argv)
-    from dask.distributed import LocalCluster
-
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp) / "short.toml"
@@ -42,22 +39,14 @@ def main(argv=None) -> int:
         base.write_text(text.replace("stop_time = 10.0", f"stop_time = {a.stop}"))
         t = tune.from_command_line(str(base), "k1,k2,omegaG,guard_fraction", a.budget, 1)
         for workers in (1, 2):
-            t0 = time.perf_counter()
-            cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0"
-            )
-            startup = time.perf_counter() - t0
-            try:
-                address = cluster.scheduler_address
-                tune_search.run(t, _folder(tmp, workers, "warm"), scheduler=address, quiet=True)
-                times, evaluations = [], 0
-                for r in range(a.repeats):
-                    t1 = time.perf_counter()
-                    summary = tune_search.run(t, _folder(tmp, workers, r), scheduler=address, quiet=True)
-                    times.append(time.perf_counter() - t1)
-                    evaluations = summary["evaluations"]
-            finally:
-                cluster.close()
+            done = {}
+
+            def run(address, r, workers=workers, done=done):
+                folder = _folder(tmp, workers, r)
+                done["evaluations"] = tune_search.run(t, folder, scheduler=address, quiet=True)["evaluations"]
+
+            startup, times = on_warm_cluster(workers, run, a.repeats)
+            evaluations = done["evaluations"]
             med = statistics.median(times)
             rows[workers] = {
                 "cluster_startup_s": startup,
