@@ -116,20 +116,12 @@ def main(argv=None) -> int:
                 "per_step_us": 1e6 * med / n,
                 "note": note,
             }
-        loop = statistics.median(loop_times)
-        rows["pneucosim master (stepping loop)"] = {
-            "median_s": loop,
-            "runs_s": loop_times,
-            "per_step_us": 1e6 * loop / n,
-            "note": "the loop alone",
-        }
-        floor = statistics.median(null_loop_times)
-        rows["FMI floor (stepping loop)"] = {
-            "median_s": floor,
-            "runs_s": null_loop_times,
-            "per_step_us": 1e6 * floor / n,
-            "note": "the null FMUs' loop alone",
-        }
+        for label, runs, note in (
+            ("pneucosim master (stepping loop)", loop_times, "the loop alone"),
+            ("FMI floor (stepping loop)", null_loop_times, "the null FMUs' loop alone"),
+        ):
+            med = statistics.median(runs)
+            rows[label] = {"median_s": med, "runs_s": runs, "per_step_us": 1e6 * med / n, "note": note}
     for label, r in rows.items():
         print(f"  {label:<34} {r['per_step_us']:9.1f} us/step   (median {r['median_s']:.2f} s)")
     base = rows["pneucosim master (stepping loop)"]["per_step_us"]

@@ -12,7 +12,7 @@ import os
 import sys
 from pathlib import Path
 
-from .tune import FAILED, Tuning, evaluate
+from .tune import FAILED, Tuning, evaluate, tomllib
 
 LOG = "evaluations.jsonl"
 
@@ -77,11 +77,12 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) 
     base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
     history: list[dict] = []
     pop = t.population()
-    state = {"best": None, "generation": 0}
+    state = {"best": None, "generation": 0, "run_now": 0}
 
     def evaluate_all(_func, xs):
         cases = [_case(t, ctx, x) for x in xs]
         todo = list({c["case"]: c for c in cases if c["case"] not in done}.values())
+        state["run_now"] += len(todo)
         if todo:
             with open(out_dir / LOG, "a") as log:
                 for row in run_tasks(
@@ -132,7 +133,7 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) 
         "runs": best.get("runs"),
         "penalties": best.get("penalties"),
         "evaluations": len(history),
-        "run_now": sum(1 for r in history if r is not None),
+        "run_now": state["run_now"],  #: evaluations this invocation ran (the rest were read back)
         "generations": state["generation"],
         "optimizer": {"method": "scipy.optimize.differential_evolution", "message": str(res.message)},
         "context": ctx,
@@ -194,8 +195,6 @@ def _toml_tables(data: dict, prefix: str = "") -> list[str]:
 def write_scenario(t: Tuning, values: dict, path: Path, *, score: float) -> Path:
     """The base scenario with the tuned values, as a scenario file at ``path`` (its system path rewritten
     relative to ``path``)."""
-    import tomllib
-
     data = tomllib.loads(Path(t.base).read_text())
     system = (Path(t.base).parent / data["system"]).resolve()
     data["system"] = os.path.relpath(system, Path(path).resolve().parent)
