@@ -1,7 +1,7 @@
-"""Cost per macro step of the paper closed loop (4 FMUs, h = 1 ms, 10 s) for pneucosim's master, the same pure
-models in-process without FMI, libcosim on the same FMUs, an fmpy container FMU of the same FMUs, and the
-bare FMI call floor (the same interfaces on FMUs that do nothing). Medians over repeated runs; ratios are
-measured in this one run.
+"""Cost per macro step of the paper closed loop (4 FMUs, h = 1 ms, 10 s, zero-order hold) for pneucosim's
+master, the same pure models in-process without FMI, libcosim on the same FMUs, an fmpy container FMU of the
+same FMUs, and the bare FMI call floor (the same interfaces on FMUs that do nothing). Medians over repeated runs; ratios are
+measured in this one run. One more row: the master with the shipped linear extrapolation.
 
     .venv/bin/python benchmarks/bench_master.py [--repeats 3] [--stop 10]
 """
@@ -30,7 +30,10 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--stop", type=float, default=10.0)
     args = ap.parse_args(argv)
-    sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=args.stop)
+    shipped = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=args.stop)
+    # the per-step comparison is of plain Jacobi with zero-order hold (what the in-process yardstick, libcosim
+    # and the container do); the shipped linear extrapolation is one more row
+    sc = shipped.with_changes(extrapolation="zoh")
     n = sc.n_steps
     system, mds, params = cosim.load_system(sc)
     rows = {}
@@ -75,6 +78,11 @@ def main(argv=None) -> int:
         null_sc = sc.with_changes(system=tmp / "null.ssd", parameters={})
         contenders = [
             ("pneucosim master (whole run)", master_run, "load, instantiate, init, step, record"),
+            (
+                "pneucosim master, linear extrapolation (whole run)",
+                lambda: cosim.simulate(shipped),
+                "as scenarios/paper-sine.toml ships",
+            ),
             (
                 "pure models in-process, no FMI",
                 lambda: inprocess.run(sc),
@@ -123,12 +131,12 @@ def main(argv=None) -> int:
             med = statistics.median(runs)
             rows[label] = {"median_s": med, "runs_s": runs, "per_step_us": 1e6 * med / n, "note": note}
     for label, r in rows.items():
-        print(f"  {label:<34} {r['per_step_us']:9.1f} us/step   (median {r['median_s']:.2f} s)")
+        print(f"  {label:<50} {r['per_step_us']:9.1f} us/step   (median {r['median_s']:.2f} s)")
     base = rows["pneucosim master (stepping loop)"]["per_step_us"]
     print("\nratios to pneucosim's stepping loop:")
     for label, r in rows.items():
         r["ratio_to_master_loop"] = r["per_step_us"] / base
-        print(f"  {label:<34} {r['ratio_to_master_loop']:6.2f}x")
+        print(f"  {label:<50} {r['ratio_to_master_loop']:6.2f}x")
     rtf = sc.stop_time / rows["pneucosim master (whole run)"]["median_s"]
     print(f"\nreal-time factor of the whole run: {rtf:.2f}x")
     summary = per_step_summary(rows, sc.step)

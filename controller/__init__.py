@@ -6,11 +6,12 @@ A controller is a dynamic system with explicit state::
     u, state = step(state, y, t, dt, gains)
     diag = outputs(state, y, t, gains)
 
-``y`` is the measurement ``(z_s, zdot_s, z_u, zdot_u, x5)``; the proposed controller reads only ``y[0]``.
+``y`` is the measurement ``(z_s, zdot_s, z_u, zdot_u, x5)`` (``measurement`` forms it from the controller's
+inputs); the proposed controller reads only ``y[0]``.
 No FMI here: ``fmus/adaptive_fuzzy_controller_fmu.py`` wraps this package.
 """
 
-from .core import DIAGNOSTICS, ControllerState, Stepper, advance, init, outputs, step
+from .core import DIAGNOSTICS, ControllerState, Stepper, advance, init, measurement, outputs, step
 from .params import VARIANTS, ControllerGains, table2
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "Stepper",
     "advance",
     "init",
+    "measurement",
     "outputs",
     "step",
     "table2",

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from ..fmus import native
 from ..fmus.integrators import rk4_step, substeps
 from ..fmus.validation import StateError
-from . import baselines, fuzzy, ppf, proposed
+from . import baselines, fuzzy, lqr, ppf, proposed
 from .params import VARIANTS, ControllerGains
 
 #: names of ``outputs(...)``, in order
@@ -63,9 +63,10 @@ def kernel(g: ControllerGains):
     if entry is not None and entry[0] is g and entry[1] is lib:
         return entry[2]
     k = None
-    garr = native.params_array(g, "gains", lambda g: (g.g3_nominal, g.ppf_offset))
+    garr = native.params_array(g, "gains", lambda g: (g.g3_nominal, g.ppf_offset, g.x5_from_pressure))
     if garr is not None:
-        n = {"proposed": proposed.N_STATES, "back_cfc": baselines.CFC_STATES}.get(g.variant, 0)
+        n = {"proposed": proposed.N_STATES, "back_cfc": baselines.CFC_STATES, "lqr": lqr.N_STATES}
+        n = n.get(g.variant, 0)
         k = (lib, VARIANTS.index(g.variant), garr, n)
     if len(_KERNELS) > 64:
         _KERNELS.clear()
@@ -96,6 +97,17 @@ def _advance_native(k, state: ControllerState, y, t: float, dt: float):
     )
 
 
+def measurement(inputs, g: ControllerGains) -> tuple:
+    """The laws' ``y = (z_s, zdot_s, z_u, zdot_u, x5)`` from the controller's inputs
+    ``(z_s, zdot_s, z_u, zdot_u, x5, P)``: ``x5`` formed from the bellow pressure ``P`` with the nominal mass
+    (``x5_source = "pressure"``, the design model's knowledge) or the plant's own (``"plant"``: the true mass)."""
+    if g.x5_source == "pressure":
+        x5 = (inputs[5] - g.P_atm) * g.A_as / g.m_s0
+    else:
+        x5 = inputs[4]
+    return (inputs[0], inputs[1], inputs[2], inputs[3], x5)
+
+
 def init(gains: ControllerGains, y=(0.0, 0.0, 0.0, 0.0, 0.0), t: float = 0.0) -> ControllerState:
     """Initial state for the first measurement ``y`` at time ``t`` (observer at ``(y_1, 0, 0)``, filters at
     ``alpha(0)``, ``theta_G`` at the nominal ``g_3``)."""
@@ -103,6 +115,8 @@ def init(gains: ControllerGains, y=(0.0, 0.0, 0.0, 0.0, 0.0), t: float = 0.0) ->
         x = proposed.initial_state(y[0], t, gains)
     elif gains.variant == "back_cfc":
         x = baselines.cfc_initial_state(y, gains)
+    elif gains.variant == "lqr":
+        x = [0.0] * lqr.N_STATES
     else:
         x = []
     return ControllerState(tuple(x))
@@ -119,6 +133,8 @@ def _command(state: ControllerState, y, t: float, g: ControllerGains):
     if v in ("backstepping", "back_ppf"):
         u, violated = baselines.backstepping_law(y, t, g, use_ppf=(v == "back_ppf"))
         return u, violated, False, None
+    if v == "lqr":
+        return lqr.law(state.x, y, g), False, False, None
     return 0.0, False, False, None
 
 
@@ -145,6 +161,8 @@ def continuous(x, y, t: float, g: ControllerGains):
         return law.u, baselines.cfc_derivatives(x, law, g)
     if v in ("backstepping", "back_ppf"):
         return baselines.backstepping_law(y, t, g, use_ppf=(v == "back_ppf"))[0], []
+    if v == "lqr":
+        return lqr.law(x, y, g), lqr.rhs(t, x, y, g)
     return 0.0, []
 
 
@@ -170,6 +188,8 @@ def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGai
             x = rk4_step(proposed.rhs, ti, x, h, y, gains, k1=proposed.derivatives(x, law, gains))
         elif v == "back_cfc":
             x = rk4_step(baselines.cfc_rhs, ti, x, h, y, gains)
+        elif v == "lqr":
+            x = rk4_step(lqr.rhs, ti, x, h, y, gains)
         elif v in ("backstepping", "back_ppf"):
             nv += baselines.backstepping_law(y, ti, gains, use_ppf=(v == "back_ppf"))[1]
     new = ControllerState(

@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 from ..fmus.validation import ParameterError, check_fields, param, require
 
-VARIANTS = ("proposed", "passive", "backstepping", "back_cfc", "back_ppf")
+VARIANTS = ("proposed", "passive", "backstepping", "back_cfc", "back_ppf", "lqr")
+#: where the full-state laws take x5 from: the bellow pressure with the nominal mass, or the plant's x5
+X5_SOURCES = ("pressure", "plant")
 
 
 @dataclass(frozen=True)
@@ -19,7 +21,7 @@ class ControllerGains:
     """All gains of every variant; defaults are Table 2 and Section IV of the paper."""
 
     variant: str = param(
-        "proposed", 'controller: "proposed", "passive", "backstepping", "back_cfc" or "back_ppf"'
+        "proposed", 'controller: "proposed", "passive", "backstepping", "back_cfc", "back_ppf" or "lqr"'
     )
     k1: float = param(30.0, "step-1 gain k_1 [1/s]")
     k2: float = param(40.0, "step-2 gain k_2 [1/s]")
@@ -60,7 +62,28 @@ class ControllerGains:
     T: float = param(293.15, "air temperature of the design model [K]")
     q_as: float = param(0.02, "nominal valve flow gain of the design model [kg/(s V)]")
     g: float = param(9.81, "gravity known to the full-state baselines (d_2 = -g) [m/s^2]")
+    P_atm: float = param(101325.0, "atmospheric pressure, to form x5 from the bellow pressure [Pa]")
+    A_as: float = param(0.0047, "nominal bellow area, to form x5 from the bellow pressure [m^2]")
+    # the LQR baseline (controller/lqr.py): state feedback on the deviation from the nominal equilibrium,
+    # gains from lqr.design() with its default weights (a test keeps them equal)
+    lqr_k1: float = param(-899.952451435388, "LQR gain on z_s [V/m]")
+    lqr_k2: float = param(-118.55903708861945, "LQR gain on zdot_s [V s/m]")
+    lqr_k3: float = param(141.52576322534668, "LQR gain on z_u [V/m]")
+    lqr_k4: float = param(-44.06291661263773, "LQR gain on zdot_u [V s/m]")
+    lqr_k5: float = param(-9.851806252028585, "LQR gain on x5 - g [V s^2/m]")
+    lqr_k6: float = param(-1.1000000000001173, "LQR gain on the integral of z_s [V/(m s)]")
+    # the valve as the LQR inverts it (defaults: the valve FMU's); the other laws know none of this
+    valve_u_L: float = param(10.0, "LQR: the valve's saturation u_L [V]")
+    valve_k_a: float = param(1.0, "LQR: the valve's dead-zone slope k_a [-]")
+    valve_k_b: float = param(0.9, "LQR: the valve's dead-zone slope k_b [-]")
+    valve_q_a: float = param(0.5, "LQR: the valve's dead-zone edge q_a [V]")
+    valve_q_b: float = param(0.4, "LQR: the valve's dead-zone edge q_b [V]")
     max_internal_step: float = param(2.5e-4, "largest RK4 sub-step of the controller ODEs [s]")
+    x5_source: str = param(
+        "pressure",
+        'x5 of the full-state laws: "pressure" = (P - P_atm)*A_as/m_s0 from the measured bellow pressure '
+        '(the nominal mass: the default), "plant" = the plant\'s x5 (formed with the true mass)',
+    )
 
     def __post_init__(self):
         positive = (
@@ -89,6 +112,10 @@ class ControllerGains:
             "R",
             "T",
             "q_as",
+            "A_as",
+            "valve_u_L",
+            "valve_k_a",
+            "valve_k_b",
         )
         nonneg = (
             "varpi1",
@@ -103,12 +130,16 @@ class ControllerGains:
             "k_st",
             "c_at",
             "g",
+            "P_atm",
+            "valve_q_a",
+            "valve_q_b",
         )
         rules = {name: ("pos",) for name in positive}
         rules.update({name: ("nonneg",) for name in nonneg})
         rules.update(
             {
                 "variant": ("choice", VARIANTS),
+                "x5_source": ("choice", X5_SOURCES),
                 "o_m": ("range", 0.0, 1.0),
                 "kappa": ("range", 1.0, 2.0),
                 "max_internal_step": ("open", 0.0, 1.0),
@@ -144,6 +175,11 @@ class ControllerGains:
     def ppf_offset(self) -> float:
         """``0.5*ln(tau_min/tau_max)`` of (44)."""
         return 0.5 * math.log(self.tau_min / self.tau_max)
+
+    @property
+    def x5_from_pressure(self) -> float:
+        """1.0 where x5 is formed from the bellow pressure, 0.0 where the plant's is used (for the kernels)."""
+        return 1.0 if self.x5_source == "pressure" else 0.0
 
 
 def table2(variant: str) -> dict:

@@ -5,6 +5,9 @@ import dataclasses
 from .. import controller
 from .slavebase import PneucosimSlave
 
+#: the nominal car's bellow pressure at rest (MODEL.md): the start value of the input ``P``
+P_EQUILIBRIUM = 101325.0 + 550.0 * 9.81 / 0.0047
+
 
 class AdaptiveFuzzyController(PneucosimSlave):
     """Adaptive fuzzy output-feedback controller (observer, PPF, command filters) and the paper's baselines."""
@@ -15,7 +18,8 @@ class AdaptiveFuzzyController(PneucosimSlave):
         "zdot_s": (0.0, "body velocity, full-state baselines only [m/s]"),
         "z_u": (0.0, "wheel displacement, full-state baselines only [m]"),
         "zdot_u": (0.0, "wheel velocity, full-state baselines only [m/s]"),
-        "x5": (0.0, "bellow gauge force per sprung mass, full-state baselines only [m/s^2]"),
+        "x5": (0.0, 'the plant\'s x5 (true mass), full-state laws with x5_source = "plant" only [m/s^2]'),
+        "P": (P_EQUILIBRIUM, 'absolute bellow pressure, full-state laws (x5_source = "pressure") only [Pa]'),
     }
     OUTPUTS = {
         "u": "valve command voltage [V]",
@@ -36,22 +40,27 @@ class AdaptiveFuzzyController(PneucosimSlave):
     }
 
     FEEDTHROUGH = {
-        name: ("z_s", "zdot_s", "z_u", "zdot_u", "x5") for name in ("u", "e1", "xhat1", "xhat2", "xhat5")
+        name: ("z_s", "zdot_s", "z_u", "zdot_u", "x5", "P") for name in ("u", "e1", "xhat1", "xhat2", "xhat5")
     }
 
     def _initialize(self, p):
         self._stepped = False
-        self._ctrl = controller.Stepper(p, controller.init(p, self._inputs(), self._t))
+        self._ctrl = controller.Stepper(
+            p, controller.init(p, controller.measurement(self._inputs(), p), self._t)
+        )
+
+    def _measurement(self):
+        return controller.measurement(self._inputs(), self._ctrl.gains)
 
     def _advance(self, t, dt):
-        y = self._inputs()
+        y = self._measurement()
         if not self._stepped:  # no time has passed: start from the measurement the master gave us
             self._ctrl.state = controller.init(self.params, y, t)
             self._stepped = True
         self._ctrl.advance(y, t, dt)
 
     def _outputs(self, t):
-        y = self._inputs()
+        y = self._measurement()
         if not self._stepped:
             self._ctrl.state = controller.init(self._ctrl.gains, y, t)
         return self._ctrl.outputs(y, t)

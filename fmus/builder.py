@@ -91,6 +91,7 @@ CONTROLLER_MODULES = (
     "observer",
     "proposed",
     "baselines",
+    "lqr",
     "core",
 )
 _BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py")

@@ -337,8 +337,16 @@ def _cmd_export_ssp(args) -> int:
     check_writable(out, "--out", folder=False)
     if out.suffix != ".ssp":
         raise ScenarioError("--out", [f"{args.out!r}: must name an .ssp file"])
-    path, strings = ssp_export.export(scenario.load(args.scenario), out)
+    sc = scenario.load(args.scenario)
+    path, strings = ssp_export.export(sc, out)
     print(f"wrote {path}")
+    kept = ssp_export.not_carried(sc)
+    if kept:
+        print(
+            f"note: {', '.join(kept)} stays pneucosim's (an SSP carries no master settings): other tools "
+            f"run this archive as Jacobi with zero-order hold at h = {sc.step:g} s",
+            file=sys.stderr,
+        )
     if strings:
         print(
             f"note: {', '.join(strings)} bound as ssv:String, which OMSimulator 3.0 does not apply "
@@ -413,7 +421,7 @@ def make_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="run every controller variant on a scenario and compare them")
     p.add_argument("scenario")
     p.add_argument(
-        "--variants", help="comma-separated (default: passive,backstepping,back_cfc,back_ppf,proposed)"
+        "--variants", help="comma-separated (default: passive,backstepping,back_cfc,back_ppf,proposed,lqr)"
     )
     p.add_argument("--out", help="output folder")
     _overwrite(p)

@@ -15,7 +15,10 @@ from . import cosim, metrics, report
 from .runfolder import checkpoint
 from .scenario import Scenario
 
-VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
+#: the paper's five (its claims are about these)
+PAPER_VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
+#: what ``compare`` runs by default: the paper's five and the LQR row, what a linear design gets from this valve
+VARIANTS = PAPER_VARIANTS + ("lqr",)
 LABELS = {
     "passive": "Passive",
     "backstepping": "Backstepping",
@@ -23,6 +26,7 @@ LABELS = {
     "back_ppf": "Back-PPF",
     "proposed": "Proposed (Table 2)",
     "tuned": "Proposed (tuned)",
+    "lqr": "LQR (full state)",
 }
 #: (key, column title, format)
 COLUMNS = (
@@ -166,7 +170,7 @@ def table(result: dict, which: str = "variants") -> str:
 def claims(result: dict) -> str:
     """The paper's claims next to what pneucosim measures (only where the paper's five variants ran)."""
     cols = [result["variants"]] + ([result["reference"]] if result.get("reference") else [])
-    if not all(v in r for r in cols for v in VARIANTS):
+    if not all(v in r for r in cols for v in PAPER_VARIANTS):
         return ""
     texts = [_claims(r) for r in cols]
     head = f"| claim | paper | pneucosim co-simulation ({result['algorithm']}, h = {result['step']:g} s) |"
@@ -182,8 +186,8 @@ def claims(result: dict) -> str:
 
 def _claims(r: dict) -> list:
     p = r["proposed"]
-    by_acc = sorted(VARIANTS, key=lambda v: r[v]["rms_acceleration"])
-    by_u = sorted([v for v in VARIANTS if v != "passive"], key=lambda v: r[v]["rms_command"])
+    by_acc = sorted(PAPER_VARIANTS, key=lambda v: r[v]["rms_acceleration"])
+    by_u = sorted([v for v in PAPER_VARIANTS if v != "passive"], key=lambda v: r[v]["rms_command"])
     settle = p.get("settling_time")
     rows = [
         (
@@ -209,6 +213,18 @@ def _claims(r: dict) -> list:
         ("ranking by RMS acceleration", "proposed best", " < ".join(LABELS[v] for v in by_acc)),
         ("PPF bounds kept (proposed)", "yes", f"{p.get('ppf_violations_sampled', 0)} samples outside"),
     ]
+    if "lqr" in r:
+        q = r["lqr"]
+        best = min(("proposed", "tuned"), key=lambda v: r.get(v, p)["rms_acceleration"])
+        rows.insert(
+            1,
+            (
+                "RMS body acceleration, full-state LQR (linear, this valve inverted) vs passive",
+                "—",
+                f"{q['reduction_vs_passive']:+.1f} % ({q['rms_acceleration']:.3f} m/s²); "
+                f"{LABELS[best]} at {r[best]['rms_acceleration'] / q['rms_acceleration']:.2f}× the LQR's",
+            ),
+        )
     if "tuned" in r:
         t = r["tuned"]
         rows.insert(

@@ -69,6 +69,9 @@ class ClosedLoop:
             self._native = (lib.pnc_loop_rhs, code, *parrays)
 
     def measurement(self, t, xp):
+        """The controller's measurement ``y``: the plant's outputs through ``controller.measurement``."""
+        if self.g.x5_source == "pressure":  # the plant's x5 is not needed (nor computed)
+            return core.measurement((xp[0], xp[1], xp[2], xp[3], 0.0, xp[4]), self.g)
         m_s = plant.sprung_mass(t, self.pp)
         return (xp[0], xp[1], xp[2], xp[3], (xp[4] - self.pp.P_atm) * self.pp.A_as / m_s)
 

@@ -9,6 +9,10 @@ libcosim's fixed-step annotation (``osp:FixedStepAlgorithm baseStepSize``) and t
 OMSimulator (3.0) has no ``ssv:String`` bindings: it drops them with an error and runs on. A string parameter
 equal to the FMU's own start value is therefore left out (that changes nothing in any tool); any other is
 written, and ``export`` names it, so the command can warn that OMSimulator would not apply it.
+
+An SSP carries the system, its parameters and a fixed step, nothing of how a master exchanges: the
+scenario's extrapolation, multi-rate and Gauss-Seidel or adaptive stepping stay pneucosim's, and
+``not_carried`` names them so that the command can say what the other tools will run instead.
 """
 
 from __future__ import annotations
@@ -34,6 +38,21 @@ def _bindings(params: dict, mds: dict) -> tuple[dict, list[str]]:
                 strings.append(f"{comp}.{name}")
             kept[comp][name] = value
     return kept, strings
+
+
+def not_carried(sc: Scenario) -> list[str]:
+    """The scenario's master settings an SSP cannot carry (the other tools run plain Jacobi with
+    zero-order hold at the fixed step)."""
+    out = []
+    if sc.extrapolation != "zoh":
+        out.append(f"master.extrapolation = {sc.extrapolation!r}")
+    if any(v != "zoh" for v in sc.extrapolate.values()):
+        out.append("master.extrapolate")
+    if any(r != 1 for r in sc.rates.values()):
+        out.append("master.rates")
+    if sc.algorithm != "jacobi":
+        out.append(f"master.algorithm = {sc.algorithm!r}")
+    return out
 
 
 def export(scenario: Scenario, path: Path) -> tuple[Path, list[str]]:

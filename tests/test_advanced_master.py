@@ -15,6 +15,9 @@ REC = ("plant.z_s", "plant.P", "controller.u", "valve.mdot")
 
 
 def _load(name, **changes):
+    """A shipped scenario, with zero-order hold unless told (the files ship linear extrapolation): each test
+    here sets the method it is about on top of the plain Jacobi loop."""
+    changes.setdefault("extrapolation", "zoh")
     return scenario.load(ROOT / "scenarios" / f"{name}.toml").with_changes(**changes)
 
 

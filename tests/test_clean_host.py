@@ -124,18 +124,38 @@ def _results(folder: Path, names) -> dict:
     return {name: [float(r[name]) for r in rows] for name in names}
 
 
+def _zoh(sc: scenario.Scenario) -> scenario.Scenario:
+    """The other tools exchange with zero-order hold (an SSP carries no extrapolation): so does the master
+    they are compared with; the shipped files extrapolate linearly."""
+    return sc.with_changes(extrapolation="zoh")
+
+
+@pytest.fixture(scope="module")
+def paper_zoh(tmp_path_factory) -> Path:
+    """scenarios/paper-sine.toml with zero-order hold, as a file (for the command line)."""
+    text = PAPER.read_text().replace(
+        'system = "paper-loop.ssd"', f'system = "{PAPER.parent / "paper-loop.ssd"}"'
+    )
+    assert 'extrapolation = "linear"' in text
+    path = tmp_path_factory.mktemp("zoh") / "paper-sine-zoh.toml"
+    path.write_text(text.replace('extrapolation = "linear"', 'extrapolation = "zoh"'))
+    return path
+
+
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory):
-    """``pneucosim run scenarios/paper-sine.toml``: the results every host must reproduce."""
+    """``pneucosim run scenarios/paper-sine.toml``: the results every interpreter must reproduce."""
     out = tmp_path_factory.mktemp("paper") / "run"
     assert main(["run", str(PAPER), "--out", str(out), "--quiet"]) == 0
     return out
 
 
-def test_exported_ssp_in_libcosim_equals_pneucosim_run(libcosim_host, paper_run, tmp_path):
+def test_exported_ssp_in_libcosim_equals_pneucosim_run(libcosim_host, paper_zoh, tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", str(paper_zoh), "--out", str(out), "--quiet"]) == 0
     ssp = tmp_path / "paper.ssp"
-    assert main(["export-ssp", str(PAPER), "--out", str(ssp)]) == 0
-    sc = scenario.load(PAPER)
+    assert main(["export-ssp", str(paper_zoh), "--out", str(ssp)]) == 0
+    sc = scenario.load(paper_zoh)
     record = ["plant.z_s", "plant.P", "controller.u", "valve.mdot"]
     request = {
         "ssp": str(ssp),
@@ -145,14 +165,14 @@ def test_exported_ssp_in_libcosim_equals_pneucosim_run(libcosim_host, paper_run,
         "record": record,
     }
     theirs = libcosim_host.run("libcosim", request, tmp_path)
-    ours = _results(paper_run, record)
+    ours = _results(out, record)
     for name in record:
         assert theirs[name] == ours[name], name
 
 
 def test_libcosim_through_its_api_equals_the_master(libcosim_host, tmp_path):
     """libcosim given the FMUs, connections and parameters one by one through its C API."""
-    sc = scenario.load(PAPER).with_changes(stop_time=2.0)
+    sc = _zoh(scenario.load(PAPER)).with_changes(stop_time=2.0)
     system, mds, params = cosim.load_system(sc)
     theirs = libcosim_host.run("libcosim", peers.libcosim_request(sc, system, params), tmp_path)
     ours = cosim.simulate(sc).signals
@@ -180,7 +200,7 @@ def _container_equals_master(host, sc, fmu: Path, tmp: Path):
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
 def test_toolbox_container_under_fmpy_equals_the_master(fmpy_host, tmp_path, algorithm):
     # the toolbox's container passes its embedded FMUs t_n = t0 + n*h and steps of h
-    sc = scenario.load(PAPER).with_changes(stop_time=2.0, algorithm=algorithm, time_grid="products")
+    sc = _zoh(scenario.load(PAPER)).with_changes(stop_time=2.0, algorithm=algorithm, time_grid="products")
     system, _, _ = cosim.load_system(sc)
     fmu = peers.toolbox_container(
         system, CONTAINER_RECORD, sc.step, tmp_path / "container.fmu", sequential=algorithm == "gauss-seidel"
@@ -192,7 +212,7 @@ def test_fmpy_container_under_fmpy_equals_the_master_in_its_exchange_order(fmpy_
     """fmpy's Rust container steps every FMU (Jacobi), then passes connections one by one in their order, so a
     feedthrough output already sees the inputs set before it; before the first step it passes them once.
     The master does the same with exchange = "connection-order" and initial_exchange = "single-pass"."""
-    sc = scenario.load(PAPER).with_changes(
+    sc = _zoh(scenario.load(PAPER)).with_changes(
         stop_time=2.0, initial_exchange="single-pass", exchange="connection-order", time_grid="products"
     )
     system, mds, _ = cosim.load_system(sc)
@@ -201,7 +221,7 @@ def test_fmpy_container_under_fmpy_equals_the_master_in_its_exchange_order(fmpy_
 
 
 def test_controller_alone_from_a_recorded_csv_reproduces_the_closed_loop(fmpy_host, built, tmp_path):
-    sc = scenario.load(PAPER).with_changes(stop_time=2.0)
+    sc = _zoh(scenario.load(PAPER)).with_changes(stop_time=2.0)  # the controller saw z_s as sampled
     run = cosim.simulate(sc).signals
     measurement = tmp_path / "measurement.csv"
     with open(measurement, "w") as f:

@@ -70,7 +70,7 @@ ARGS = {
         "--quiet": [None],
     },
     "compare": {
-        "--variants": ["passive", "passive,lqr", "", "proposed,proposed"],
+        "--variants": ["passive", "passive,h_infinity", "", "proposed,proposed"],
         "--readme": ["{tmp}/missing.md"],
         "--no-reference": [None],
         "--quiet": [None],

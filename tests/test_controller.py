@@ -125,7 +125,7 @@ def test_back_ppf_analytic_derivatives_match_numerical():
         ({"rho_m": 0.0}, "ControllerGains.rho_m = 0.0: must be > 0"),
         ({"tau_min": -0.1}, "ControllerGains.tau_min = -0.1: must be > 0"),
         ({"lambda_inf": 0.1}, "ControllerGains.lambda_inf = 0.1: must be < lambda_0"),
-        ({"variant": "lqr"}, "ControllerGains.variant = 'lqr': must be one of"),
+        ({"variant": "h_infinity"}, "ControllerGains.variant = 'h_infinity': must be one of"),
         ({"k1": float("nan")}, "ControllerGains.k1 = nan: must be finite"),
     ],
 )

@@ -36,11 +36,14 @@ def test_recorded_input_reproduces_in_process_command(fmu_dir, variant):
         output=["u"],
     )
     g = ctl.ControllerGains(**start)
-    y = (z[0], 0.0, 0.0, 0.0, 0.0)
+    # the inputs left unset keep their start values: the bellow pressure P at the nominal equilibrium
+    from pneucosim.fmus.adaptive_fuzzy_controller_fmu import P_EQUILIBRIUM
+
+    y = ctl.measurement((z[0], 0.0, 0.0, 0.0, 0.0, P_EQUILIBRIUM), g)
     s = ctl.init(g, y, 0.0)
     expected = [ctl.outputs(s, y, 0.0, g)[0]]
     for k in range(len(z) - 1):
-        y = (z[k], 0.0, 0.0, 0.0, 0.0)
+        y = ctl.measurement((z[k], 0.0, 0.0, 0.0, 0.0, P_EQUILIBRIUM), g)
         u, s = ctl.step(s, y, k * H, H, g)
         expected.append(u)
     expected = np.array(expected)

@@ -57,7 +57,7 @@ def test_run_command_writes_results_metrics_metadata_and_report(tmp_path):
 
 def test_gauss_seidel_differs_from_jacobi_and_converges_to_the_same_limit():
     base = scenario.load(ROOT / "scenarios" / "paper-sine-backstepping.toml").with_changes(
-        stop_time=2.0, record=("plant.z_s", "controller.u")
+        stop_time=2.0, record=("plant.z_s", "controller.u"), extrapolation="zoh"
     )
     diffs = []
     for h in (2e-3, 1e-3, 5e-4):
@@ -158,7 +158,7 @@ def test_in_process_pure_models_reproduce_the_cosimulation_bit_for_bit():
     FMI, give the co-simulation's numbers exactly (also the yardstick of benchmarks/bench_master.py)."""
     from pneucosim.orchestrator import inprocess
 
-    sc = scenario.load(PAPER).with_changes(stop_time=1.0)
+    sc = scenario.load(PAPER).with_changes(stop_time=1.0, extrapolation="zoh")  # inprocess holds inputs
     ours = cosim.simulate(sc).signals
     pure = inprocess.run(sc)
     for name in ("plant.z_s", "controller.u", "plant.P", "valve.mdot"):

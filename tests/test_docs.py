@@ -79,6 +79,16 @@ def test_compare_writes_five_variants_and_the_results_page_is_current(tmp_path):
     )
 
 
+@pytest.mark.integration
+def test_the_agreement_of_every_shipped_scenario_is_current():
+    from pneucosim.orchestrator import agreement
+
+    text = RESULTS_PAGE.read_text()
+    assert agreement.render(text, agreement.measure_all(ROOT)) == text, (
+        "run: python -m pneucosim.orchestrator.agreement docs/results.md"
+    )
+
+
 def test_the_comparison_block_lives_on_the_results_page_only():
     assert "<!-- compare:paper-sine:begin -->" in RESULTS_PAGE.read_text()
     for page in PAGES:

@@ -44,7 +44,10 @@ def _states(variant: str, rng: random.Random, n: int):
     g = ctl.ControllerGains(variant=variant, **ctl.table2(variant))
     s0 = core.init(g, (0.05, 0.0, 0.0, 0.0, 0.0), 0.0)
     for _ in range(n):
-        y = tuple(rng.uniform(-0.1, 0.1) for _ in range(4)) + (rng.uniform(-20.0, 20.0),)
+        scale = 1e-3 if rng.random() < 0.5 else 1.0  # small ones keep the LQR inside the valve's range
+        y = tuple(scale * rng.uniform(-0.1, 0.1) for _ in range(4)) + (
+            9.81 + scale * rng.uniform(-20.0, 20.0),
+        )
         x = tuple(a + rng.gauss(0.0, 1e-2 * (1.0 + abs(a))) for a in s0.x)
         counters = (rng.randrange(100), rng.uniform(0, 1), rng.randrange(100), rng.uniform(0, 1))
         yield g, ctl.ControllerState(x, *counters), y, rng.uniform(0.0, 10.0)
@@ -147,15 +150,15 @@ def test_a_collapse_inside_the_kernel_raises_the_python_error(both_paths):
     assert messages[0] == messages[1] and "bellow collapsed" in messages[0]
 
 
-@pytest.mark.parametrize("tau", [0.0, 0.01])
+@pytest.mark.parametrize("tau, x5_source", [(0.0, "pressure"), (0.01, "pressure"), (0.0, "plant")])
 @pytest.mark.parametrize("variant", ctl.VARIANTS)
-def test_reference_rhs_gives_the_python_bits(variant, tau, both_paths):
+def test_reference_rhs_gives_the_python_bits(variant, tau, x5_source, both_paths):
     both_paths("native")
     loop = reference.ClosedLoop(
         plant.PlantParams(),
         valve.ValveParams(tau=tau),
         reference.road.RoadParams(),
-        ctl.ControllerGains(variant=variant, **ctl.table2(variant)),
+        ctl.ControllerGains(variant=variant, x5_source=x5_source, **ctl.table2(variant)),
         {r: r for r in reference.ROLES.values()},
     )
     rng = random.Random(f"rhs-{variant}-{tau}")

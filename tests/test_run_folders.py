@@ -82,7 +82,7 @@ def test_an_output_folder_must_be_new_or_empty_unless_overwritten(tmp_path, caps
         ["regress", "{sc}", "--steps", "1e-3"],
         ["compare", "{sc}", "--out", "{file}"],
         ["compare", "{sc}", "--readme", "{tmp}/missing.md"],
-        ["compare", "{sc}", "--variants", "proposed,lqr"],
+        ["compare", "{sc}", "--variants", "proposed,h_infinity"],
         ["export-ssp", "{sc}", "--out", "{tmp}"],
         ["export-ssp", "{sc}", "--out", "{tmp}/paper.zip"],
         ["export-ssp", "{sc}", "--out", "{file}/paper.ssp"],

@@ -60,6 +60,8 @@ def test_a_file_reports_its_key_problems_and_its_whole_scenario_problems_togethe
     text = PAPER.read_text().replace(
         'system = "paper-loop.ssd"', f'system = "{ROOT / "scenarios" / "paper-loop.ssd"}"'
     )
+    # connection-order exchange needs zero-order hold: the shipped linear extrapolation goes
+    text = "\n".join(line for line in text.splitlines() if not line.startswith("extrapolation ="))
     path.write_text(
         text.replace(
             "step = 1e-3", 'step = 3e-3\nbogus = 1\nexchange = "connection-order"\ntime = "products"'

@@ -31,9 +31,11 @@ def _close(ours, theirs, names, rel=1e-9):
         )
 
 
-def test_export_ssp_is_standard_and_carries_every_tool_s_master(tmp_path):
+def test_export_ssp_is_standard_and_carries_every_tool_s_master(tmp_path, capsys):
     ssp = tmp_path / "paper.ssp"
     assert main(["export-ssp", str(PAPER), "--out", str(ssp)]) == 0
+    # the scenario's linear extrapolation is the master's, and the command says the archive runs without it
+    assert "note: master.extrapolation = 'linear' stays pneucosim's" in capsys.readouterr().err
     ssd = read_ssd(str(ssp), validate=True)
     assert [e.name for e in ssd.system.elements] == ["road", "plant", "controller", "valve"]
     with zipfile.ZipFile(ssp) as zf:

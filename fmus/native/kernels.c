@@ -22,8 +22,10 @@ typedef struct { /* controller/params.py ControllerGains, numeric fields in orde
     double k1, k2, k3, a1, a2, a3, varpi1, varpi2, varpi3, rho_m, o_m, varsigma2, varsigma3, varsigmaG;
     double omega2, omega3, omegaG, lambda_0, lambda_inf, gamma, tau_min, tau_max, s_x1, s_x2, s_x5;
     double guard_fraction, ppf_margin, m_s0, m_u, k_s, c_a, k_st, c_at, z_as0, kappa, R, T, q_as, g;
+    double P_atm, A_as, lqr_k1, lqr_k2, lqr_k3, lqr_k4, lqr_k5, lqr_k6;
+    double valve_u_L, valve_k_a, valve_k_b, valve_q_a, valve_q_b;
     double max_internal_step;
-    double g3_nominal, ppf_offset;
+    double g3_nominal, ppf_offset, x5_from_pressure;
 } Gains;
 
 typedef struct { /* fmus/plant.py PlantParams, numeric fields in order (pressure_init left out) */
@@ -39,8 +41,9 @@ int pnc_gains_size(void) { return (int)(sizeof(Gains) / sizeof(double)); }
 int pnc_plant_size(void) { return (int)(sizeof(Plant) / sizeof(double)); }
 int pnc_valve_size(void) { return (int)(sizeof(Valve) / sizeof(double)); }
 
-enum { PROPOSED = 0, PASSIVE = 1, BACKSTEPPING = 2, BACK_CFC = 3, BACK_PPF = 4 };
-enum { N_PROPOSED = 51, N_CFC = 7, MAX_STATES = 51 };
+enum { PROPOSED = 0, PASSIVE = 1, BACKSTEPPING = 2, BACK_CFC = 3, BACK_PPF = 4, LQR = 5 };
+enum { NEWTON = 12 }; /* controller/lqr.py NEWTON */
+enum { N_PROPOSED = 51, N_CFC = 7, N_LQR = 1, MAX_STATES = 51 };
 
 /* ---- fmus/integrators.py ------------------------------------------------------------------------- */
 
@@ -283,11 +286,50 @@ static void cfc_derivatives(const double *x, const CfcLaw *L, const Gains *g, do
     d[6] = -g->k3 * mu3 - mu2;
 }
 
+/* ---- controller/lqr.py ---------------------------------------------------------------------------- */
+
+static double lqr_sat(double w, double u_L) { return u_L * erf(sqrt(M_PI) * w / (2.0 * u_L)); }
+
+static double lqr_sat_inverse(double v, double u_L)
+{
+    double c = sqrt(M_PI) / (2.0 * u_L), w = v;
+    for (int i = 0; i < NEWTON; i++) {
+        double cw = c * w;
+        w = w - (u_L * erf(cw) - v) / exp(-(cw * cw));
+    }
+    return w;
+}
+
+static double lqr_valve_inverse(double v, const Gains *g)
+{
+    double u_L = g->valve_u_L, u, lim;
+    if (v > 0.0) {
+        lim = lqr_sat(g->valve_k_a * (u_L - g->valve_q_a), u_L);
+        v = v < lim ? v : lim; /* Python's min(v, lim) */
+        u = lqr_sat_inverse(v, u_L) / g->valve_k_a + g->valve_q_a;
+    } else if (v < 0.0) {
+        lim = -lqr_sat(g->valve_k_b * (u_L - g->valve_q_b), u_L);
+        v = v > lim ? v : lim; /* max(v, lim) */
+        u = lqr_sat_inverse(v, u_L) / g->valve_k_b - g->valve_q_b;
+    } else {
+        return 0.0;
+    }
+    u = u > -u_L ? u : -u_L; /* min(max(u, -u_L), u_L) */
+    return u < u_L ? u : u_L;
+}
+
+static double lqr_law(const double *x, const double *y, const Gains *g)
+{
+    double v = g->lqr_k1 * y[0] + g->lqr_k2 * y[1] + g->lqr_k3 * y[2] + g->lqr_k4 * y[3]
+               + g->lqr_k5 * (y[4] - g->g) + g->lqr_k6 * x[0];
+    return lqr_valve_inverse(v, g);
+}
+
 /* ---- controller/core.py --------------------------------------------------------------------------- */
 
 static int n_states(int variant)
 {
-    return variant == PROPOSED ? N_PROPOSED : (variant == BACK_CFC ? N_CFC : 0);
+    return variant == PROPOSED ? N_PROPOSED : (variant == BACK_CFC ? N_CFC : (variant == LQR ? N_LQR : 0));
 }
 
 /* the variant's ODE right-hand side with y held; also its command u and the event flags */
@@ -309,6 +351,9 @@ static void controller_rhs(int variant, double t, const double *x, const double 
         *u = L.u;
     } else if (variant == BACKSTEPPING || variant == BACK_PPF) {
         *u = backstepping_law(y, t, g, variant == BACK_PPF, violated);
+    } else if (variant == LQR) {
+        *u = lqr_law(x, y, g);
+        d[0] = y[0];
     } else {
         *u = 0.0;
     }
@@ -396,6 +441,8 @@ int pnc_controller_outputs(int variant, const double *gp, const double *x, const
     } else if (variant == BACKSTEPPING || variant == BACK_PPF) {
         int violated;
         out[0] = backstepping_law(y, t, g, variant == BACK_PPF, &violated);
+    } else if (variant == LQR) {
+        out[0] = lqr_law(x, y, g);
     } else {
         out[0] = 0.0;
     }
@@ -490,11 +537,18 @@ int pnc_loop_rhs(int variant, const double *pp, const double *vp, const double *
     const Plant *p = (const Plant *)pp;
     const Valve *v = (const Valve *)vp;
     const double *xp = X, *xc = X + 6;
-    double m_s = p->m_s0 + p->dm_s * sin(p->omega_m * t);
-    double y[5] = {xp[0], xp[1], xp[2], xp[3], (xp[4] - p->P_atm) * p->A_as / m_s};
+    const Gains *g = (const Gains *)gp;
+    double x5;
+    if (g->x5_from_pressure != 0.0) { /* controller.core.measurement */
+        x5 = (xp[4] - g->P_atm) * g->A_as / g->m_s0;
+    } else {
+        double m_s = p->m_s0 + p->dm_s * sin(p->omega_m * t);
+        x5 = (xp[4] - p->P_atm) * p->A_as / m_s;
+    }
+    double y[5] = {xp[0], xp[1], xp[2], xp[3], x5};
     double u;
     int violated, guarded;
-    controller_rhs(variant, t, xc, y, (const Gains *)gp, dX + 6, &u, &violated, &guarded);
+    controller_rhs(variant, t, xc, y, g, dX + 6, &u, &violated, &guarded);
     double mdot, dspool;
     if (v->tau == 0.0) {
         mdot = mass_flow(applied_voltage(u, v), xp[4], v);
