@@ -36,6 +36,10 @@ ROLES = {
 }
 
 
+class Stopped(Exception):
+    """The caller's ``stop()`` ended the solve (not a signal: those raise ``Interrupted``)."""
+
+
 @dataclass(frozen=True)
 class Tolerances:
     method: str = "DOP853"
@@ -60,6 +64,8 @@ class ClosedLoop:
         self.road = road.Road(rp)
         self.roles = roles  #: role -> component name
         self.calls = 0
+        #: ``stop()`` returning True ends a solve early (``simulate(stop=...)``)
+        self.stop = None
         #: the compiled right-hand side (fmus/native, the same bits), or None for the Python one
         self._native = None
         k = core.kernel(g)
@@ -78,6 +84,8 @@ class ClosedLoop:
     def rhs(self, t, X):
         self.calls += 1
         checkpoint()  # a signal ends the solve here (solve_ivp has no other hook)
+        if self.stop is not None and self.stop():
+            raise Stopped(f"reference stopped by its caller at t = {t:.9g} s")
         if self._native is not None:
             f, code, parr, varr, garr = self._native
             X = np.ascontiguousarray(X, dtype=float)
@@ -95,9 +103,10 @@ class ClosedLoop:
         """The compiled kernels compute this loop's right-hand side."""
         return self._native is not None
 
-    def solve_native(self, t_span, X0, t_eval, rtol: float, atol, max_step: float):
+    def solve_native(self, t_span, X0, t_eval, rtol: float, atol, max_step: float, stop=None):
         """DOP853 in the compiled kernels (``kernels.c``: scipy's DOP853 and solve_ivp's ``t_eval`` loop over
-        the compiled right-hand side): ``(ts, Xs, error)``; only where ``native``."""
+        the compiled right-hand side): ``(ts, Xs, error)``; only where ``native``. ``stop()`` returning True
+        ends it early (polled every 64 steps), with an error that says so."""
         from ..fmus.native import dop853_tableau as dop
 
         _, code, parr, varr, garr = self._native
@@ -112,7 +121,7 @@ class ClosedLoop:
             z[0], z[1] = self.road(t)
 
         def poll():
-            return 1 if STOP.signum is not None else 0
+            return 1 if STOP.signum is not None or (stop is not None and stop()) else 0
 
         out = np.zeros((len(t_eval), n))
         info, fail_x = np.zeros(4), np.zeros(n)
@@ -131,7 +140,9 @@ class ClosedLoop:
             self.python_rhs(info[3], fail_x)
             raise RuntimeError(f"the kernel's right-hand side failed at t = {info[3]!r}, Python's did not")
         if status == 3:
-            checkpoint()
+            checkpoint()  # a signal raises; else the caller's stop asked
+            t_end = float(ts[-1]) if rows else float(t_span[0])
+            return ts, Xs, f"reference stopped by its caller after t = {t_end:.9g} s"
         if status == 2:
             return ts, Xs, "DOP853 stopped: Required step size is less than spacing between numbers."
         return ts, Xs, None
@@ -226,9 +237,18 @@ def build(scenario: Scenario) -> ClosedLoop:
 
 
 def simulate(
-    scenario: Scenario, *, tolerances: Tolerances = Tolerances(), out_dir: Path | None = None
+    scenario: Scenario,
+    *,
+    tolerances: Tolerances = Tolerances(),
+    out_dir: Path | None = None,
+    stop=None,
+    max_steps: int | None = None,
 ) -> RunResult:
-    """Integrate the scenario's closed loop; sample every output interval; write results like ``run``."""
+    """Integrate the scenario's closed loop; sample every output interval; write results like ``run``.
+
+    ``stop()`` returning True ends the solve early; so does a solve of more than ``max_steps`` DOP853 steps
+    (counted in blocks of 64 by the compiled integrator, as rhs calls / 12 by ``solve_ivp``: a limit of
+    work, so the same on every machine). Either way the result is incomplete and says so."""
     loop = build(scenario)
     every = round(scenario.output_interval / scenario.step)
     n_out = scenario.n_steps // every
@@ -245,6 +265,7 @@ def simulate(
         and scenario.stop_time > scenario.start_time
     )
     integrator = "pneucosim kernels" if native_solve else "scipy solve_ivp"
+    stop = loop.stop = _with_step_limit(stop, max_steps, loop, native_solve)
     try:
         if native_solve:
             ts, Xs, error = loop.solve_native(
@@ -254,11 +275,15 @@ def simulate(
                 tolerances.rtol,
                 loop.atol(len(X0), tolerances.atol_scale),
                 scenario.output_interval,
+                stop,
             )
         else:
             ts, Xs, error = _solve_ivp(loop, scenario, X0, t_eval, tolerances)
     except ArithmeticError as exc:  # StateError: the physics left its domain
         error = f"reference stopped: {exc}"
+        ts, Xs = np.zeros(0), np.zeros((0, len(X0)))
+    except Stopped as exc:
+        error = str(exc)
         ts, Xs = np.zeros(0), np.zeros((0, len(X0)))
     wall = time.perf_counter() - t_wall
     rows = [loop.outputs(t, X, c) for t, X, c in zip(ts, Xs, loop.event_counters(ts, Xs))]
@@ -292,6 +317,23 @@ def simulate(
         write_csv(out_dir / "results.csv", signals, scenario.record)
         write_json(out_dir / "metadata.json", meta)
     return result
+
+
+def _with_step_limit(stop, max_steps: int | None, loop: ClosedLoop, native_solve: bool):
+    """``stop`` and, where ``max_steps`` is given, a count of the integrator's steps beyond it."""
+    if max_steps is None:
+        return stop
+    polls = [0]
+
+    def too_many() -> bool:
+        if native_solve:  # polled every 64 steps
+            polls[0] += 1
+            over = polls[0] * 64 > max_steps
+        else:
+            over = loop.calls > 12 * max_steps
+        return over or (stop is not None and stop())
+
+    return too_many
 
 
 def _solve_ivp(loop: ClosedLoop, scenario: Scenario, X0, t_eval, tolerances: Tolerances):

@@ -90,6 +90,10 @@ class Tuning:
     #: the theta_G adaptation must move |theta_G| by at least this fraction of its start in every run: a
     #: tuning may not win by freezing the adaptation (0 turns the constraint off)
     min_adaptation: float = 0.05
+    #: a candidate whose reference needs more DOP853 steps fails (a chattering loop can take 10^8): a limit
+    #: of work, not of time, so that a tuning proposes the same candidates on every machine; the shipped
+    #: scenarios need at most about 30 000
+    max_reference_steps: int = 250_000
     path: Path | None = field(default=None, compare=False)
 
     def population(self) -> int:
@@ -124,7 +128,7 @@ def load(path) -> Tuning:
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ScenarioError(path, [str(exc)]) from exc
     allowed = {"base", "budget", "seed", "param", "finer", "reference", "max_spread", "max_guard_fraction"}
-    allowed |= {"min_adaptation"}
+    allowed |= {"min_adaptation", "max_reference_steps"}
     unknown = sorted(set(data) - allowed)
     if unknown or "base" not in data or not data.get("param"):
         raise ScenarioError(path, [f"keys {unknown} unknown (allowed: {sorted(allowed)})"] if unknown else
@@ -139,6 +143,11 @@ def _checked(t: Tuning) -> Tuning:
 
     if not isinstance(t.budget, int) or t.budget < 4:
         raise ScenarioError("--budget", [f"{t.budget!r}: must be an integer >= 4"])
+    if not isinstance(t.max_reference_steps, int) or t.max_reference_steps < 1000:
+        where = t.path or "max_reference_steps"
+        raise ScenarioError(
+            where, [f"max_reference_steps = {t.max_reference_steps!r}: must be an integer >= 1000"]
+        )
     sc = scenario.load(t.base)
     _, mds, _ = cosim.load_system(sc)
     known = {v.name for v in mds[t.component].modelVariables if v.causality == "parameter"}
@@ -182,7 +191,10 @@ def evaluate(p: dict, case: dict, t: Tuning) -> dict:
         sc = sc.with_changes(parameters=params, record=record)
         runs = {}
         for label, (s, is_ref) in _runs(t, sc).items():
-            r = reference.simulate(s) if is_ref else cosim.simulate(s, build=False)
+            if is_ref:
+                r = reference.simulate(s, max_steps=t.max_reference_steps)
+            else:
+                r = cosim.simulate(s, build=False)
             m = metrics.compute(r.signals)
             m["complete"] = r.complete
             after = r.signals["time"] >= t.settle
@@ -192,6 +204,8 @@ def evaluate(p: dict, case: dict, t: Tuning) -> dict:
             runs[label] = {k: m.get(k) for k in ("rms_acceleration", "max_rtf", "max_abs_rsd_settled",
                                                   "guard_fraction", "adaptation", "ppf_violations",
                                                   "complete")}  # fmt: skip
+            if not r.complete:
+                runs[label]["error"] = r.error
         row["runs"] = runs
         row["score"], row["penalties"] = score(t, runs)
         row["status"] = "ok"

@@ -174,3 +174,37 @@ def test_a_tuning_stopped_by_a_signal_resumes_to_the_same_result(tmp_path):
     assert a["best"] == b["best"] and a["score"] == b["score"]
     assert sorted(r["case"] for r in _evaluations(out)) == sorted(r["case"] for r in _evaluations(whole))
     assert not list(out.glob(".pneucosim.lock"))
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("mode", ["native", "python"])
+def test_the_reference_stops_at_its_step_limit_the_same_every_time(mode):
+    """A limit of work, not of time: the same run stops at the same place on every machine."""
+    from pneucosim.fmus import native
+    from pneucosim.orchestrator import reference, scenario
+
+    before = native.mode()
+    native.select(mode)
+    try:
+        sc = scenario.load(PAPER).with_changes(stop_time=1.0)
+        full = reference.simulate(sc)
+        assert full.complete
+        steps = full.metadata["reference"]["rhs_calls"] // 12
+        runs = [reference.simulate(sc, max_steps=steps // 2) for _ in range(2)]
+        for r in runs:
+            assert not r.complete and "reference stopped by its caller" in r.error
+        assert runs[0].metadata["reference"]["rhs_calls"] == runs[1].metadata["reference"]["rhs_calls"]
+        assert runs[0].metadata["reference"]["rhs_calls"] < full.metadata["reference"]["rhs_calls"]
+        assert reference.simulate(sc, max_steps=10 * steps).complete
+    finally:
+        native.select(before)
+
+
+def test_a_step_limit_below_what_a_reference_needs_is_refused_or_fails_the_candidate(tmp_path):
+    base = _short(tmp_path)
+    spec = tmp_path / "t.toml"
+    spec.write_text(f'base = "{base.name}"\nmax_reference_steps = 10\n[[param]]\nname = "k1"\n')
+    with pytest.raises(Exception, match="max_reference_steps = 10: must be an integer >= 1000"):
+        tune.load(spec)
+    spec.write_text(f'base = "{base.name}"\nmax_reference_steps = 1000\n[[param]]\nname = "k1"\n')
+    assert tune.load(spec).max_reference_steps == 1000
