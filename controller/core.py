@@ -1,5 +1,8 @@
 """``init`` / ``step`` / ``outputs`` over every variant: the controller as a dynamic system with explicit state.
 
+The variant is an object (``variants.py``: its state, command, derivatives and counted events); nothing here
+switches on its name.
+
 ``step`` integrates the variant's ODE over ``dt`` with classical RK4 sub-steps of at most
 ``gains.max_internal_step``, the measurement held (zero-order hold, as a sampled controller sees it).
 PPF-bound violations and the ``theta_G`` guard are evaluated at the start of every sub-step and counted,
@@ -17,9 +20,9 @@ import math
 from dataclasses import dataclass
 
 from ..fmus import native
-from ..fmus.integrators import rk4_step, substeps
+from ..fmus.integrators import substeps
 from ..fmus.validation import StateError
-from . import baselines, fuzzy, lqr, ppf, proposed
+from . import ppf, variants
 from .params import VARIANTS, ControllerGains
 
 #: names of ``outputs(...)``, in order
@@ -65,9 +68,7 @@ def kernel(g: ControllerGains):
     k = None
     garr = native.params_array(g, "gains", lambda g: (g.g3_nominal, g.ppf_offset, g.x5_from_pressure))
     if garr is not None:
-        n = {"proposed": proposed.N_STATES, "back_cfc": baselines.CFC_STATES, "lqr": lqr.N_STATES}
-        n = n.get(g.variant, 0)
-        k = (lib, VARIANTS.index(g.variant), garr, n)
+        k = (lib, VARIANTS.index(g.variant), garr, variants.of(g).n_states)
     if len(_KERNELS) > 64:
         _KERNELS.clear()
     _KERNELS[id(g)] = (g, lib, k)  # the entry keeps g alive: its id is not reused while it is cached
@@ -111,31 +112,7 @@ def measurement(inputs, g: ControllerGains) -> tuple:
 def init(gains: ControllerGains, y=(0.0, 0.0, 0.0, 0.0, 0.0), t: float = 0.0) -> ControllerState:
     """Initial state for the first measurement ``y`` at time ``t`` (observer at ``(y_1, 0, 0)``, filters at
     ``alpha(0)``, ``theta_G`` at the nominal ``g_3``)."""
-    if gains.variant == "proposed":
-        x = proposed.initial_state(y[0], t, gains)
-    elif gains.variant == "back_cfc":
-        x = baselines.cfc_initial_state(y, gains)
-    elif gains.variant == "lqr":
-        x = [0.0] * lqr.N_STATES
-    else:
-        x = []
-    return ControllerState(tuple(x))
-
-
-def _command(state: ControllerState, y, t: float, g: ControllerGains):
-    """``(u, violated, guarded, law)`` at one instant."""
-    v = g.variant
-    if v == "proposed":
-        law = proposed.Law(state.x, y[0], t, g)
-        return law.u, law.violated, law.guarded, law
-    if v == "back_cfc":
-        return baselines.CfcLaw(state.x, y, g).u, False, False, None
-    if v in ("backstepping", "back_ppf"):
-        u, violated = baselines.backstepping_law(y, t, g, use_ppf=(v == "back_ppf"))
-        return u, violated, False, None
-    if v == "lqr":
-        return lqr.law(state.x, y, g), False, False, None
-    return 0.0, False, False, None
+    return ControllerState(tuple(variants.of(gains).initial_state(y, t, gains)))
 
 
 def continuous(x, y, t: float, g: ControllerGains):
@@ -152,18 +129,7 @@ def continuous(x, y, t: float, g: ControllerGains):
             code, garr, native.doubles(x), native.doubles(y), t, ctypes.byref(u), dx
         )
         return u.value, dx[:n]
-    v = g.variant
-    if v == "proposed":
-        law = proposed.Law(x, y[0], t, g)
-        return law.u, proposed.derivatives(x, law, g)
-    if v == "back_cfc":
-        law = baselines.CfcLaw(x, y, g)
-        return law.u, baselines.cfc_derivatives(x, law, g)
-    if v in ("backstepping", "back_ppf"):
-        return baselines.backstepping_law(y, t, g, use_ppf=(v == "back_ppf"))[0], []
-    if v == "lqr":
-        return lqr.law(x, y, g), lqr.rhs(t, x, y, g)
-    return 0.0, []
+    return variants.of(g).continuous(x, y, t, g)
 
 
 def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGains) -> ControllerState:
@@ -175,23 +141,13 @@ def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGai
             return new
     n = substeps(dt, gains.max_internal_step)
     h = dt / n
-    v = gains.variant
+    variant = variants.of(gains)
     x = state.x
     nv = ng = 0
     for i in range(n):
-        ti = t + i * h
-        if v == "proposed":
-            # the first RK4 stage's signals are the sub-step's start: its event flags are counted there
-            law = proposed.Law(x, y[0], ti, gains)
-            nv += law.violated
-            ng += law.guarded
-            x = rk4_step(proposed.rhs, ti, x, h, y, gains, k1=proposed.derivatives(x, law, gains))
-        elif v == "back_cfc":
-            x = rk4_step(baselines.cfc_rhs, ti, x, h, y, gains)
-        elif v == "lqr":
-            x = rk4_step(lqr.rhs, ti, x, h, y, gains)
-        elif v in ("backstepping", "back_ppf"):
-            nv += baselines.backstepping_law(y, ti, gains, use_ppf=(v == "back_ppf"))[1]
+        x, violated, guarded = variant.substep(x, y, t + i * h, h, gains)
+        nv += violated
+        ng += guarded
     new = ControllerState(
         tuple(x),
         state.ppf_violations + nv,
@@ -213,7 +169,7 @@ def flags(state: ControllerState, y, t: float, g: ControllerGains) -> tuple[bool
         out = (ctypes.c_int * 2)()
         lib.pnc_controller_flags(code, garr, native.doubles(state.x), native.doubles(y), t, out)
         return bool(out[0]), bool(out[1])
-    _, violated, guarded, _ = _command(state, y, t, g)
+    _, violated, guarded, _ = variants.of(g).command(state.x, y, t, g)
     return bool(violated), bool(guarded)
 
 
@@ -222,7 +178,7 @@ def step(state: ControllerState, y, t: float, dt: float, gains: ControllerGains)
     new = advance(state, y, t, dt, gains)
     if kernel(gains) is not None:
         return outputs(new, y, t + dt, gains)[0], new
-    return _command(new, y, t + dt, gains)[0], new
+    return variants.of(gains).command(new.x, y, t + dt, gains)[0], new
 
 
 def outputs(state: ControllerState, y, t: float, g: ControllerGains) -> list[float]:
@@ -239,16 +195,10 @@ def outputs(state: ControllerState, y, t: float, g: ControllerGains) -> list[flo
             float(state.guard_active),
             state.guard_active_time,
         ]
-    u, _, _, law = _command(state, y, t, g)
+    variant = variants.of(g)
+    u, _, _, law = variant.command(state.x, y, t, g)
     lam = ppf.bound(t, g.lambda_0, g.lambda_inf, g.gamma)[0]
-    if law is not None:
-        x = state.x
-        xh = x[proposed.XH]
-        norms = [math.sqrt(fuzzy.dot(x[s], x[s])) for s in (proposed.TH2, proposed.TH3, proposed.THG)]
-        ghat = law.ghat
-    else:
-        xh = (y[0], y[1], y[4]) if g.variant != "passive" else (0.0, 0.0, 0.0)
-        norms, ghat = [0.0, 0.0, 0.0], 0.0
+    xh, norms, ghat = variant.diagnostics(state.x, y, law)
     return [
         u,
         y[0],

@@ -92,6 +92,7 @@ CONTROLLER_MODULES = (
     "proposed",
     "baselines",
     "lqr",
+    "variants",
     "core",
 )
 _BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py")

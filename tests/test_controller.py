@@ -146,3 +146,10 @@ def test_closed_loop_every_variant_runs_10s_finite(variant):
         assert not outside.any() or state.ppf_violations > 0
     if variant == "passive":
         assert np.all(rec["u"] == 0.0)
+
+
+def test_the_variant_registry_is_in_the_order_of_the_kernels_codes():
+    from pneucosim.controller import variants
+
+    assert tuple(variants.REGISTRY) == ctl.VARIANTS  # the index is the variant's code in kernels.c
+    assert all(v.name == name for name, v in variants.REGISTRY.items())
