@@ -157,7 +157,9 @@ def advance(state: ControllerState, y, t: float, dt: float, gains: ControllerGai
     )
     for value in new.x:
         if not math.isfinite(value):
-            raise StateError(f"controller state became non-finite at t = {t + dt:.9g} s")
+            raise StateError(
+                f"controller state became non-finite at t = {t + dt:.9g} s", "controller_diverged"
+            )
     return new
 
 

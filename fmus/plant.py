@@ -143,16 +143,18 @@ def check_state(t: float, x, p: PlantParams) -> None:
     if not L > 0.0:
         raise StateError(
             f"bellow collapsed at t = {t:.6g} s: L = {L:.6g} m <= 0 (z_s = {x[Z_S]:.6g} m, "
-            f"z_u = {x[Z_U]:.6g} m)"
+            f"z_u = {x[Z_U]:.6g} m)",
+            "bellow_collapse",
         )
     if not (P > 0.0 and math.isfinite(P)):
         raise StateError(
             f"bellow pressure out of range at t = {t:.6g} s: P = {P!r} Pa (must be in (0, inf)); "
-            f"state = {[float(v) for v in x]}"
+            f"state = {[float(v) for v in x]}",
+            "pressure_out_of_range",
         )
     for name, v in zip(STATES, x):
         if not math.isfinite(v):
-            raise StateError(f"state {name} = {v!r} is not finite at t = {t:.6g} s")
+            raise StateError(f"state {name} = {v!r} is not finite at t = {t:.6g} s", "non_finite_state")
 
 
 def rhs(t: float, x, u, p: PlantParams) -> list[float]:

@@ -30,13 +30,17 @@ except ImportError:  # read from an installed pneucosim, outside any FMU
     from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
     from pythonfmu.enums import Fmi2Status
 
-from .validation import InputError, ParameterError, StateError
+from .validation import FAULT_CODES, InputError, ParameterError, StateError
 
 _KIND = {float: Real, int: Integer, str: String}
 
 
 class PneucosimSlave(Fmi2Slave):
     """Base class of the pneucosim FMUs. Subclasses set ``PARAMS``, ``INPUTS`` and ``OUTPUTS``."""
+
+    #: a fault is logged under its code as the FMI log category (modelDescription's LogCategories), so that a
+    #: host can tell faults apart without reading the message
+    log_categories = {**Fmi2Slave.log_categories, **FAULT_CODES}
 
     #: the frozen parameter dataclass
     PARAMS: type = None
@@ -124,10 +128,14 @@ class PneucosimSlave(Fmi2Slave):
             self._initialize(self.params)
         except ParameterError as exc:
             for problem in exc.problems:
-                self.log(f"{self.instance_name}: invalid parameter {problem}", Fmi2Status.error)
+                self.log(
+                    f"{self.instance_name}: invalid parameter {problem}",
+                    Fmi2Status.error,
+                    "invalid_parameter",
+                )
             raise
         except (StateError, InputError) as exc:
-            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error, exc.code)
             raise
         self._dirty = True
 
@@ -143,12 +151,13 @@ class PneucosimSlave(Fmi2Slave):
                         f"{self.instance_name}: input {name} = {value!r} is not finite at t = "
                         f"{current_time:.9g} s",
                         Fmi2Status.error,
+                        InputError.code,
                     )
                     return False
         try:
             self._advance(current_time, step_size)
         except (StateError, InputError) as exc:
-            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error, exc.code)
             return False
         self._t = current_time + step_size
         self._dirty = True

@@ -10,7 +10,7 @@ import dataclasses
 import math
 
 
-class ParameterError(ValueError):
+class ParameterError(ValueError):  # code: "invalid_parameter"
     """One or more parameters are outside their allowed range.
 
     Attributes
@@ -25,11 +25,31 @@ class ParameterError(ValueError):
 
 
 class StateError(ArithmeticError):
-    """A physical state left the domain where the model holds (collapsed bellow, pressure out of range)."""
+    """A physical state left the domain where the model holds (collapsed bellow, pressure out of range).
+
+    ``code`` names the fault for machines: the FMU logs the message under it as its FMI log category."""
+
+    def __init__(self, message: str, code: str = "state_out_of_domain"):
+        super().__init__(message)
+        self.code = code
 
 
 class InputError(ValueError):
     """An input signal was not finite."""
+
+    code = "non_finite_input"
+
+
+#: the fault codes of pneucosim's FMUs (their FMI log categories) -> what they mean
+FAULT_CODES = {
+    "invalid_parameter": "a parameter outside its allowed range (at initialization)",
+    "non_finite_input": "an input that is NaN or infinite",
+    "bellow_collapse": "the bellow height L reached zero or below",
+    "pressure_out_of_range": "the bellow pressure left (0, inf)",
+    "non_finite_state": "a state of the plant became NaN or infinite",
+    "controller_diverged": "a state of the controller became NaN or infinite",
+    "state_out_of_domain": "a state left the domain where the model holds",
+}
 
 
 def _is_number(value) -> bool:

@@ -109,7 +109,14 @@ class AdaptiveJacobi(Algorithm):
                 io.pull_outputs()
             if names is not None and not np.isfinite(Y).all():
                 i = int(np.nonzero(~np.isfinite(Y))[0][0])
-                raise CosimError(names[i][0], "fmi2GetReal", t + h, f"non-finite output {names[i][1]}")
+                raise CosimError(
+                    names[i][0],
+                    "fmi2GetReal",
+                    t + h,
+                    f"non-finite output {names[i][1]}",
+                    code="non_finite_output",
+                    variable=names[i][1],
+                )
             w = self.watch
             scale = opts["atol"] + opts["rtol"] * np.maximum(np.abs(Y[w]), np.abs(Y_n[w]))
             err = float(np.max(np.abs(Y[w] - predicted[w]) / scale)) if len(w) else 0.0

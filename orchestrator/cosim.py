@@ -1,107 +1,25 @@
-"""Run a scenario as a co-simulation: load the system, instantiate and initialise the FMUs, step, record.
+"""pneucosim's co-simulation runs: the generic engine (``engine.py``) with what pneucosim knows of its own
+FMUs handed in as its ``Domain``: their parameter classes and Table 2's per-variant defaults (validated
+before anything loads), the build before a run, the controller's event counters, the kernels' versions.
 
-``simulate`` always frees every FMU instance, and always writes what it recorded: ``results.csv`` (time
-column plus the recorded outputs, readable by ``fmpy.util.read_csv``) and ``metadata.json`` (versions,
-scenario, step, algorithm, completion). A run that fails or is interrupted keeps its results up to the
-failure and says so (``"complete": false`` and the error).
+``simulate`` and ``load_system`` are the engine's with that domain; ``RunResult``, ``Cosimulation`` and
+``make_algorithm`` are the engine's own.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-import platform
-import time
-from dataclasses import dataclass, field
-from pathlib import Path
-
 import numpy as np
 
-from ..fmus import native
-from . import models
-from .errors import CosimError, ScenarioError
-from .fmi import FmuSlave, check_archive
-from .master import ALGORITHMS, Recorder, SlaveIO, stepping_loop
-from .runfolder import STOP, write_json
+from . import engine, models
+from .engine import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
 from .scenario import Scenario
-from .system import SystemDescription, check_against_fmus, read_system
+from .system import SystemDescription
+
+#: the controller's counters (any instance's) -> the event they name
+_COUNTERS = (("ppf_violations", "ppf_bound_violated"), ("guard_active", "thetaG_guard_active"))
 
 
-@dataclass
-class RunResult:
-    """What a run produced. ``signals`` maps ``"time"`` and each recorded ``"component.variable"`` to arrays."""
-
-    scenario: Scenario
-    signals: dict
-    metadata: dict
-    out_dir: Path | None = None
-    complete: bool = True
-    error: str | None = None
-    events: list = field(default_factory=list)
-
-
-def versions() -> dict:
-    import fmpy
-    import scipy
-
-    out = {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "fmpy": fmpy.__version__,
-        "machine": platform.machine(),
-        "system": platform.system(),
-        # this process's model kernels (the reference, in-process runs); each FMU loads those it bundles
-        "kernels": native.describe(),
-    }
-    try:
-        from importlib.metadata import version
-
-        out["pneucosim"] = version("pneucosim")
-        out["pythonfmu"] = version("pythonfmu")
-    except Exception:
-        pass
-    return out
-
-
-#: failure messages of the physics -> event name
-_FAULTS = (
-    ("bellow collapsed", "bellow_collapse"),
-    ("pressure out of range", "pressure_out_of_range"),
-    ("is not finite", "non_finite_input"),
-    ("non-finite output", "non_finite_output"),
-    ("timeout:", "step_timeout"),
-    ("became non-finite", "controller_diverged"),
-)
-
-
-def events(signals: dict, error: str | None) -> list[dict]:
-    """Named events of a run: the physical or numerical fault that stopped it, and the controller's
-    PPF-bound violations and theta_G guard activity (first time and count), from the recorded counters."""
-    out = []
-    t = signals.get("time")
-    for name, event in (
-        ("controller.ppf_violations", "ppf_bound_violated"),
-        ("controller.guard_active", "thetaG_guard_active"),
-    ):
-        counter = signals.get(name)
-        if counter is not None and len(counter) and counter[-1] > 0:
-            first = int(np.argmax(counter > 0))
-            out.append(
-                {
-                    "event": event,
-                    "first_time": float(t[first]),
-                    "count": int(counter[-1]),
-                    "note": "controller sub-steps that started in this condition",
-                }
-            )
-    if error:
-        kind = next((e for key, e in _FAULTS if key in error), "fmu_failure")
-        out.append({"event": kind, "message": error.splitlines()[0], "detail": error})
-    return out
-
-
-def prepare_fmus(system: SystemDescription) -> list[Path]:
+def prepare_fmus(system: SystemDescription) -> list:
     """Build pneucosim's own FMUs if the system uses them and they are missing or stale."""
     from ..fmus import builder
 
@@ -110,307 +28,68 @@ def prepare_fmus(system: SystemDescription) -> list[Path]:
     return []
 
 
-def load_system(scenario: Scenario, *, build: bool = True):
-    """Read the scenario's system, build our FMUs if needed, check everything against the FMUs.
+class PneucosimDomain(engine.Domain):
+    """What pneucosim knows of its four FMUs; other components are checked as the engine checks any."""
 
-    Returns ``(system, model_descriptions, parameters)`` with the effective parameters per component.
-    """
-    system = read_system(scenario.system)
-    if build:
+    def prepare(self, system):
         prepare_fmus(system)
-    problems = []
-    mds = {}
-    for c in system.components:
-        try:
-            mds[c.name] = check_archive(c.source)
-        except Exception as exc:
-            problems.append(f"component {c.name}: {exc}")
-    if problems:
-        raise ScenarioError(system.path, problems)
-    check_against_fmus(system, mds)
-    names = [c.name for c in system.components]
-    params = {}
-    for comp in scenario.parameters:
-        if comp not in names:
-            problems.append(
-                f"parameters.{comp}: no component {comp!r} in {system.path.name} (components: "
-                f"{', '.join(names)})"
-            )
-    for c in system.components:
-        model = mds[c.name].modelName
-        values = models.effective_parameters(model, c.parameters, scenario.parameters.get(c.name, {}))
-        variables = {v.name: v for v in mds[c.name].modelVariables}
-        for k in values:
-            v = variables.get(k)
-            if v is None or v.causality != "parameter":
-                allowed = ", ".join(n for n, x in variables.items() if x.causality == "parameter")
-                problems.append(
-                    f"parameters.{c.name}.{k}: {model} has no parameter {k!r} (parameters: {allowed})"
+
+    def parameters(self, model, bound, overrides):
+        return models.effective_parameters(model, bound, overrides)
+
+    def coerce(self, model, variables, values, where):
+        if model in models.PARAMS:
+            return models.coerce(model, values, where)
+        return super().coerce(model, variables, values, where)
+
+    def events(self, signals):
+        """The controller's PPF-bound violations and theta_G guard activity (first time and count)."""
+        out, t = [], signals.get("time")
+        for name, counter in signals.items():
+            inst, _, var = name.rpartition(".")
+            event = dict(_COUNTERS).get(var)
+            if event and len(counter) and counter[-1] > 0:
+                first = int(np.argmax(counter > 0))
+                out.append(
+                    {
+                        "event": event,
+                        "instance": inst,
+                        "first_time": float(t[first]),
+                        "count": int(counter[-1]),
+                        "note": "controller sub-steps that started in this condition",
+                    }
                 )
-        values = {k: v for k, v in values.items() if k in variables}
-        coerced, found = models.coerce(model, values, f"parameters.{c.name}")
-        problems += found
-        params[c.name] = coerced
-    for comp in scenario.rates:
-        if comp not in names:
-            problems.append(f"master.rates.{comp}: no component {comp!r} (components: {', '.join(names)})")
-    driven = {(k.dst, k.dst_var) for k in system.connections}
-    for var in scenario.extrapolate:
-        if tuple(var.split(".", 1)) not in driven:
-            problems.append(
-                f"master.extrapolate.{var}: not a connected input (inputs: "
-                f"{', '.join(sorted(f'{a}.{b}' for a, b in driven))})"
-            )
-    for var in scenario.record:
-        comp, name = var.split(".", 1)
-        if comp not in mds:
-            problems.append(f"output.variables: {var!r} names no component (components: {', '.join(names)})")
-            continue
-        v = next((x for x in mds[comp].modelVariables if x.name == name), None)
-        if v is None or v.causality != "output" or v.type != "Real":
-            allowed = ", ".join(x.name for x in mds[comp].modelVariables if x.causality == "output")
-            problems.append(f"output.variables: {var!r} is not a Real output of {comp} (outputs: {allowed})")
-    if problems:
-        raise ScenarioError(scenario.path, problems)
-    return system, mds, params
+        return out
 
+    def versions(self):
+        import scipy
 
-class Cosimulation:
-    """The instantiated system: slaves with their buffers, ready to be initialised and stepped."""
+        from ..fmus import native
 
-    def __init__(self, scenario: Scenario, system: SystemDescription, params: dict, record: tuple):
-        self.scenario, self.system = scenario, system
-        self.slaves: list[FmuSlave] = []
+        # this process's model kernels (the reference, in-process runs); each FMU loads those it bundles
+        out = {"scipy": scipy.__version__, "kernels": native.describe()}
         try:
-            for c in system.components:
-                self.slaves.append(FmuSlave(c.source, c.name))
-        except BaseException:
-            self.close()
-            raise
-        self.params = params
-        # layout of Y: per slave, the outputs that feed a connection or the recorder
-        used = {c.name: [] for c in system.components}
-        for conn in system.connections:
-            used[conn.src].append(conn.src_var)
-        for var in record:
-            comp, name = var.split(".", 1)
-            used[comp].append(name)
-        slots, offset = {}, 0
-        layout = []
-        for c in system.components:
-            outs = list(dict.fromkeys(used[c.name]))
-            layout.append((c.name, outs, offset))
-            for i, name in enumerate(outs):
-                slots[(c.name, name)] = offset + i
-            offset += len(outs)
-        self.slots = slots
-        self.names = [None] * offset  #: (instance, variable) of each entry of Y
-        for key, i in slots.items():
-            self.names[i] = key
-        self.Y = np.zeros(offset)
-        self.io = []
-        for slave, (name, outs, off) in zip(self.slaves, layout):
-            conns = [k for k in system.connections if k.dst == name]
-            io = SlaveIO(
-                slave, [k.dst_var for k in conns], [slots[(k.src, k.src_var)] for k in conns], outs, off
-            )
-            io.bind(self.Y)
-            self.io.append(io)
+            from importlib.metadata import version
 
-    def initialize(self, algorithm):
-        sc = self.scenario
-        for s in self.slaves:
-            s.setup(sc.start_time, sc.stop_time)
-            for k, v in self.params.get(s.name, {}).items():
-                s.set_start(k, v)
-            s.enter_init()
-        if sc.initial_exchange == "single-pass":
-            # one pass in signal-flow order in Initialization Mode, nothing after: inputs upstream of a
-            # feedback keep their start values for the first step (what fmpy's container FMU does)
-            algorithm.initial_exchange(sweeps=1, settle=False)
-            for s in self.slaves:
-                s.exit_init()
-            return
-        algorithm.initial_exchange()
-        for s in self.slaves:
-            s.exit_init()
-        algorithm.initial_exchange()
-
-    def close(self):
-        for s in self.slaves:
-            s.close()
+            out["pneucosim"] = version("pneucosim")
+            out["pythonfmu"] = version("pythonfmu")
+        except Exception:
+            pass
+        return out
 
 
-def _digest(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+DOMAIN = PneucosimDomain()
 
 
-def _either(stop, flag):
-    return flag if stop is None or stop is flag else (lambda: flag.requested or stop())
+def versions() -> dict:
+    return engine.versions(DOMAIN)
 
 
-def simulate(
-    scenario: Scenario,
-    *,
-    out_dir: Path | None = None,
-    stop=None,
-    progress=None,
-    build: bool = True,
-    hook=None,
-) -> RunResult:
-    """Co-simulate ``scenario``; write ``results.csv`` and ``metadata.json`` into ``out_dir`` if given.
+def load_system(scenario: Scenario, *, build: bool = True):
+    """``engine.load_system`` with pneucosim's domain."""
+    return engine.load_system(scenario, domain=DOMAIN, build=build)
 
-    Raises ``ScenarioError`` before anything runs if the scenario or system is invalid. An FMU failure (its
-    instantiation included) or a stop request does not raise: the result comes back with ``complete = False``
-    and ``error`` set, and ``metadata.json`` says so. A signal that must end the work at once (``Interrupted``,
-    ``KeyboardInterrupt``) is re-raised after the folder is marked ``interrupted``.
-    """
-    system, mds, params = load_system(scenario, build=build)
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        # marked as running until the end rewrites it: after a kill -9 the folder says it is incomplete
-        running = {"command": "run", "complete": False, "status": "running", "pid": os.getpid()}
-        write_json(out_dir / "metadata.json", {"run": running})
-    every = round(scenario.output_interval / scenario.step)
-    n_steps = scenario.n_steps
-    meta = {
-        "scenario": {
-            "name": scenario.name,
-            "file": str(scenario.path),
-            "sha256": _digest(scenario.path),
-            "description": scenario.description,
-        },
-        "system": {
-            "file": str(system.path),
-            "sha256": _digest(system.path),
-            "fmus": {
-                c.name: {"file": str(c.source), "sha256": _digest(c.source), "model": mds[c.name].modelName}
-                for c in system.components
-            },
-        },
-        "master": {
-            "algorithm": scenario.algorithm,
-            "extrapolation": scenario.extrapolation,
-            "rates": scenario.rates,
-            "step": scenario.step,
-            "start_time": scenario.start_time,
-            "stop_time": scenario.stop_time,
-            "steps": n_steps,
-            "output_interval": scenario.output_interval,
-        },
-        "parameters": params,
-        "versions": versions(),
-    }
-    # a signal stops any run at its next communication point, whoever called it (runfolder.STOP)
-    stop = _either(stop, STOP)
-    t_wall = time.perf_counter()
-    cosim = recorder = None
-    complete, error, steps_done, abort = False, None, 0, None
-    try:
-        cosim = Cosimulation(scenario, system, params, scenario.record)
-        from .master import EXTRAPOLATION
 
-        for io in cosim.io:
-            io.rate = scenario.rates.get(io.name, 1)
-            io.set_extrapolation(
-                [
-                    EXTRAPOLATION[scenario.extrapolate.get(f"{io.name}.{v}", scenario.extrapolation)]
-                    for v in io.inputs
-                ]
-            )
-        if scenario.algorithm == "adaptive":
-            from .adaptive import AdaptiveJacobi
-
-            algorithm = AdaptiveJacobi(
-                cosim.io, scenario.start_time, scenario.stop_time, scenario.adaptive, h0=scenario.step
-            )
-            every, n_rows = (
-                1,
-                round((scenario.stop_time - scenario.start_time) / scenario.output_interval) + 1,
-            )
-        else:
-            algorithm = ALGORITHMS[scenario.algorithm](cosim.io, scenario.start_time, scenario.step)
-            n_rows = n_steps // every + 1
-        recorder = Recorder(
-            out_dir / "results.csv" if out_dir else None,
-            list(scenario.record),
-            [cosim.slots[tuple(v.split(".", 1))] for v in scenario.record],
-            every,
-            n_rows,
-        )
-        algorithm.time_grid = scenario.time_grid
-        if scenario.exchange == "connection-order":
-            by = {io.name: io for io in cosim.io}
-            plan = {}
-            for k in system.connections:
-                plan.setdefault(k.dst, [])
-                if by[k.src] not in plan[k.dst]:
-                    plan[k.dst].append(by[k.src])
-            algorithm.exchange_plan = [(by[d], srcs) for d, srcs in plan.items()]
-        if hook is not None:  # tests and instrumentation: see or adjust the algorithm before it runs
-            hook(algorithm)
-        cosim.initialize(algorithm)
-        if scenario.step_timeout > 0:
-            import threading
-
-            if threading.current_thread() is threading.main_thread():
-                for s in cosim.slaves:
-                    s.timeout = scenario.step_timeout
-            else:
-                meta["warnings"] = [
-                    "master.step_timeout is not enforced off the main thread (no SIGALRM there)"
-                ]
-        t_loop = time.perf_counter()
-        if scenario.algorithm == "adaptive":
-            algorithm.run(
-                scenario.output_interval, [recorder], stop=stop, progress=progress, names=cosim.names
-            )
-            meta["adaptive"] = algorithm.summary()
-            complete = recorder.rows == n_rows
-            steps_done = (
-                n_steps if complete else round((recorder.rows - 1) * scenario.output_interval / scenario.step)
-            )
-            if out_dir is not None:
-                with open(out_dir / "steps.csv", "w") as f:
-                    f.write('"time","step","error_estimate","accepted"\n')
-                    f.writelines(f"{t!r},{h!r},{e!r},{int(ok)}\n" for t, h, e, ok, _ in algorithm.steps)
-        else:
-            steps_done = stepping_loop(
-                algorithm, n_steps, [recorder], stop=stop, progress=progress, names=cosim.names
-            )
-            complete = steps_done == n_steps
-        meta["loop_wall_time"] = time.perf_counter() - t_loop
-        if not complete:
-            error = f"interrupted at t = {scenario.start_time + steps_done * scenario.step:.9g} s"
-    except CosimError as exc:
-        error = str(exc)
-        steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
-    except BaseException as exc:  # a signal that ends the work at once: mark the folder, then let it go on
-        abort, error = exc, f"interrupted ({exc or type(exc).__name__})"
-        steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
-    finally:
-        if recorder is not None:
-            recorder.close()
-        if cosim is not None:
-            cosim.close()
-    interrupted = abort is not None or (not complete and stop is not None and stop())
-    meta["run"] = {
-        "command": "run",
-        "complete": complete,
-        "status": "complete" if complete else "interrupted" if interrupted else "failed",
-        "error": error,
-        "steps_done": steps_done,
-        "loop_wall_time": meta.pop("loop_wall_time", None),
-        "simulated_until": scenario.start_time + steps_done * scenario.step,
-        "wall_time": time.perf_counter() - t_wall,
-    }
-    if abort is not None:
-        if out_dir is not None:
-            write_json(out_dir / "metadata.json", meta)
-        raise abort
-    signals = recorder.result() if recorder else {"time": np.zeros(0)}
-    meta["events"] = events(signals, error)
-    if out_dir is not None:
-        write_json(out_dir / "metadata.json", meta)
-    return RunResult(scenario, signals, meta, out_dir, complete, error)
+def simulate(scenario: Scenario, **kwargs) -> RunResult:
+    """``engine.simulate`` with pneucosim's domain (``out_dir``, ``stop``, ``progress``, ``build``, ``hook``)."""
+    return engine.simulate(scenario, domain=DOMAIN, **kwargs)

@@ -14,10 +14,26 @@ class ScenarioError(ValueError):
 
 
 class CosimError(RuntimeError):
-    """An FMU failed during a co-simulation: names the instance, the FMI call and the simulation time."""
+    """An FMU failed during a co-simulation: names the instance, the FMI call and the simulation time.
 
-    def __init__(self, instance: str, call: str, time: float, status: str, log: list[str] | None = None):
+    ``code`` is the fault as a name for machines: the FMU's log category for its last error message where
+    it gives one (pneucosim's FMUs do: ``bellow_collapse``, ``non_finite_input``, ...), or the master's own
+    (``non_finite_output``, with ``variable``; ``step_timeout``); None where nothing says more than the
+    FMI status."""
+
+    def __init__(
+        self,
+        instance: str,
+        call: str,
+        time: float,
+        status: str,
+        log: list[str] | None = None,
+        *,
+        code: str | None = None,
+        variable: str | None = None,
+    ):
         self.instance, self.call, self.time, self.status = instance, call, time, status
+        self.code, self.variable = code, variable
         self.log = list(log or [])
         text = f"{instance}: {call} returned {status} at t = {time:.9g} s"
         if self.log:

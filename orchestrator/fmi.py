@@ -125,6 +125,7 @@ def _check_archive(path: Path):
 
 
 _LOGS: dict = {}  #: componentEnvironment id -> that instance's log deque
+_CODES: dict = {}  #: componentEnvironment id -> the log category of its last error message
 _next_env = 0
 _cleaned = set()
 
@@ -142,6 +143,8 @@ def _dispatch(env, instance, status, category, message):
     text = f"{STATUS.get(status, status)}: {message.decode(errors='replace') if message else ''}"
     if log is not None:
         log.append(text)
+        if status > 1 and category:  # the FMU's own name for what went wrong (its log category)
+            _CODES[env] = category.decode(errors="replace")
 
 
 def _load_proxy():
@@ -223,12 +226,14 @@ class FmuSlave:
         if status == 4:
             self._fatal = True
         errors = [m for m in self.log if not m.startswith("fmi2OK")] or list(self.log)
+        code = _CODES.get(getattr(self, "_env", None))
         raise CosimError(
             self.name,
             call,
             self.time if time is None else time,
             STATUS.get(status, str(status)),
             errors[-20:],
+            code=None if code is None or code.startswith("logStatus") or code == "logAll" else code,
         )
 
     def _checked(self, call: str, fn, *args):
@@ -329,6 +334,7 @@ class FmuSlave:
                 t,
                 f"timeout: no return within {self.timeout:g} s of wall time (master.step_timeout)",
                 list(self.log)[-5:],
+                code="step_timeout",
             )
         return status
 
@@ -366,5 +372,6 @@ class FmuSlave:
         finally:
             shutil.rmtree(self._dir, ignore_errors=True)
             _LOGS.pop(getattr(self, "_env", None), None)
+            _CODES.pop(getattr(self, "_env", None), None)
             if self in FmuSlave.live:
                 FmuSlave.live.remove(self)

@@ -316,7 +316,12 @@ def stepping_loop(algorithm: Algorithm, n_steps: int, observers, *, stop=None, p
             i = int(np.nonzero(~isfinite(Y))[0][0])
             inst, var = names[i]
             raise CosimError(
-                inst, "fmi2GetReal", algorithm.time(n + 1), f"non-finite output {var} = {float(Y[i])!r}"
+                inst,
+                "fmi2GetReal",
+                algorithm.time(n + 1),
+                f"non-finite output {var} = {float(Y[i])!r}",
+                code="non_finite_output",
+                variable=var,
             )
         for obs in observers:
             obs.observe(n + 1, algorithm.time(n + 1), Y)

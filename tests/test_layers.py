@@ -104,3 +104,76 @@ def test_fmu_scripts_and_classes_are_unique():
         tree = ast.parse(s.read_text())
         classes += [n.name for n in tree.body if isinstance(n, ast.ClassDef)]
     assert len(set(classes)) == len(classes) == len(scripts)
+
+
+# ---- floors: each module imports only its own floor and those below ------------------------------------
+#: numerics kernel -> models and controller -> FMU wrappers and builder -> engine (generic) -> studies -> CLI
+FLOORS = {
+    "kernel": ["fmus/__init__.py", "fmus/validation.py", "fmus/integrators.py", "fmus/native/*.py"],
+    "models": ["fmus/plant.py", "fmus/valve.py", "fmus/road.py", "controller/*.py"],
+    "wrappers": ["fmus/slavebase.py", "fmus/*_fmu.py", "fmus/builder.py", "fmus/documentation.py"],
+    "engine": [
+        "orchestrator/__init__.py",
+        *(f"orchestrator/{m}.py" for m in ("errors", "runfolder", "fmi", "system", "scenario", "master")),
+        *(f"orchestrator/{m}.py" for m in ("adaptive", "engine")),
+    ],
+    "studies": [
+        *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),
+        *(f"orchestrator/{m}.py" for m in ("report", "sweep", "tune", "tune_search", "agreement")),
+        *(f"orchestrator/{m}.py" for m in ("inprocess", "baseline", "docs", "ssp_export")),
+    ],
+    "cli": ["orchestrator/cli.py"],
+}
+ORDER = list(FLOORS)
+
+
+def _floor_of() -> dict:
+    out = {}
+    for floor, patterns in FLOORS.items():
+        for pattern in patterns:
+            for p in ROOT.glob(pattern):
+                out.setdefault(p.relative_to(ROOT).as_posix(), floor)
+    return out
+
+
+FLOOR_OF = _floor_of()
+
+
+def _targets(path: Path) -> set[str]:
+    """The package's files ``path`` imports (relative imports resolved to files)."""
+    here = _qualified(path)[1:]
+    package = here if path.name == "__init__.py" else here[:-1]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not (isinstance(node, ast.ImportFrom) and node.level):
+            continue
+        base = package[: len(package) - node.level + 1] + (node.module.split(".") if node.module else [])
+        for alias in node.names:
+            for parts in (base + [alias.name], base):
+                name = "/".join(parts)
+                hit = next((f for f in (f"{name}.py", f"{name}/__init__.py") if f in FLOOR_OF), None)
+                if hit:
+                    out.add(hit)
+                    break
+    return out
+
+
+def test_every_module_has_a_floor():
+    files = {p.relative_to(ROOT).as_posix() for d in ("fmus", "controller", "orchestrator")
+             for p in (ROOT / d).rglob("*.py") if "build" not in p.relative_to(ROOT).parts}  # fmt: skip
+    assert files == set(FLOOR_OF), sorted(files ^ set(FLOOR_OF))
+
+
+@pytest.mark.parametrize("module", sorted(FLOOR_OF))
+def test_every_module_imports_only_its_floor_and_below(module):
+    floor = ORDER.index(FLOOR_OF[module])
+    up = sorted(t for t in _targets(ROOT / module) if ORDER.index(FLOOR_OF[t]) > floor)
+    assert not up, f"{module} ({FLOOR_OF[module]}) imports from above: {up}"
+
+
+@pytest.mark.parametrize("module", sorted(m for m, f in FLOOR_OF.items() if f == "engine"))
+def test_the_engine_imports_nothing_of_the_models(module):
+    """The engine knows nothing of suspensions: it imports only the engine (tests/test_engine.py runs it on
+    FMUs that are not pneucosim's)."""
+    foreign = sorted(t for t in _targets(ROOT / module) if FLOOR_OF[t] != "engine")
+    assert not foreign, f"{module} imports {foreign}"

@@ -100,7 +100,11 @@ def test_injected_fault_stops_the_run_names_it_and_keeps_results(tmp_path, fault
         assert "injected discard" in proc.stderr  # the FMU's own log text
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["run"]["complete"] is False and call in meta["run"]["error"]
-    assert meta["events"][-1]["event"] in ("fmu_failure", "non_finite_output", "step_timeout")
+    # the fault as a typed event: the FMI call and status, the instance, and its code where one is known
+    fault = meta["events"][-1]
+    expected = {"nan": "non_finite_output", "hang": "step_timeout"}.get(mode, "fmu_failure")
+    assert fault["event"] == expected and fault["call"] == call and fault["instance"] == "fault"
+    assert fault.get("variable") == ("mdot" if mode == "nan" else None)
     res = read_csv(out / "results.csv")
     assert 40 <= len(res) <= 52 and np.all(np.isfinite(res["plant.P"]))
 
@@ -135,6 +139,12 @@ def test_physical_faults_and_controller_events_are_named(tmp_path):
     )
     result = cosim.simulate(collapse, out_dir=tmp_path / "collapse")
     assert result.metadata["events"][-1]["event"] == "bellow_collapse"
+    # the plant's own code for the fault (its FMI log category), with the call and status that carried it:
+    # Back-CFC at 1 ms with linear extrapolation exhausts the bellow (docs/results.md)
+    cfc = sc.with_changes(parameters={"controller": {"variant": "back_cfc", "o_m": 0.0}}, stop_time=3.0)
+    fault = cosim.simulate(cfc).metadata["events"][-1]
+    assert fault["event"] == "pressure_out_of_range" and fault["instance"] == "plant"
+    assert fault["call"] == "fmi2DoStep" and fault["status"] == "fmi2Discard" and 2.5 < fault["time"] < 2.7
     sink = sc.with_changes(
         parameters={"valve": {"q_as": 5.0, "dP_fade": 1e-3}, "controller": {"variant": "passive"}},
         stop_time=0.5,

@@ -1,0 +1,435 @@
+"""The co-simulation engine: any FMI 2.0 Co-Simulation system of an SSP, loaded, checked, stepped and recorded.
+
+It knows nothing of the models it runs. What a caller knows of them (their parameter classes and defaults,
+FMUs to build before a run, what their output counters mean, their versions) comes in as a ``Domain``:
+``cosim.py`` hands in pneucosim's; the default knows nothing and checks parameters by the model
+description's types only.
+
+``simulate`` always frees every FMU instance, and always writes what it recorded: ``results.csv`` (time
+column plus the recorded outputs, readable by ``fmpy.util.read_csv``) and ``metadata.json`` (versions,
+scenario, step, algorithm, completion, events). A run that fails or is interrupted keeps its results up to
+the failure and says so (``"complete": false``, the error, and the fault as a typed event).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CosimError, ScenarioError
+from .fmi import FmuSlave, check_archive
+from .master import ALGORITHMS, EXTRAPOLATION, Recorder, SlaveIO, stepping_loop
+from .runfolder import STOP, write_json
+from .scenario import Scenario
+from .system import SystemDescription, check_against_fmus, read_system
+
+#: a model description's variable types -> the Python type a parameter value must have
+_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str, "Enumeration": int}
+
+
+class Domain:
+    """What the engine is told about the models it runs. This one knows nothing: parameters are checked
+    against the model description's types, nothing is built, no event beyond the fault is named."""
+
+    def prepare(self, system: SystemDescription) -> None:
+        """Make the system's FMUs ready (build them) before they are read."""
+
+    def parameters(self, model: str, bound: dict, overrides: dict) -> dict:
+        """The effective parameters of a component: its SSD bindings, then the scenario's overrides."""
+        return {**bound, **overrides}
+
+    def coerce(self, model: str, variables: dict, values: dict, where: str) -> tuple[dict, list[str]]:
+        """``values`` converted to the parameters' types, and the problems found."""
+        out, problems = {}, []
+        for k, v in values.items():
+            kind = _TYPES.get(variables[k].type, float)
+            if kind is float and isinstance(v, (int, float)) and not isinstance(v, bool):
+                out[k] = float(v)
+            elif kind is int and isinstance(v, int) and not isinstance(v, bool):
+                out[k] = v
+            elif isinstance(v, kind):
+                out[k] = v
+            else:
+                problems.append(f"{where}.{k} = {v!r}: must be {variables[k].type}")
+        return out, problems
+
+    def events(self, signals: dict) -> list[dict]:
+        """Events read from a run's recorded outputs (the fault is the engine's own)."""
+        return []
+
+    def versions(self) -> dict:
+        return {}
+
+
+GENERIC = Domain()
+
+
+def versions(domain: Domain = GENERIC) -> dict:
+    import fmpy
+
+    out = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "fmpy": fmpy.__version__,
+        "machine": platform.machine(),
+        "system": platform.system(),
+    }
+    out.update(domain.versions())
+    return out
+
+
+def fault_event(exc: CosimError | None, error: str | None) -> dict | None:
+    """The fault that stopped a run as a typed event: the FMI call, status, instance and time, and the
+    fault's code (the FMU's log category, or the master's: ``non_finite_output``, ``step_timeout``)."""
+    if exc is not None:
+        return {
+            "event": exc.code or "fmu_failure",
+            "instance": exc.instance,
+            "call": exc.call,
+            "status": exc.status,
+            "time": exc.time,
+            **({"variable": exc.variable} if exc.variable else {}),
+            "message": str(exc).splitlines()[0],
+            "detail": str(exc),
+        }
+    if error:
+        return {"event": "interrupted", "message": error}
+    return None
+
+
+@dataclass
+class RunResult:
+    """What a run produced. ``signals`` maps ``"time"`` and each recorded ``"component.variable"`` to arrays."""
+
+    scenario: Scenario
+    signals: dict
+    metadata: dict
+    out_dir: Path | None = None
+    complete: bool = True
+    error: str | None = None
+    events: list = field(default_factory=list)
+
+
+def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = True):
+    """Read the scenario's system, let the domain prepare its FMUs (``build``), check everything against
+    the FMUs. Returns ``(system, model_descriptions, parameters)`` with the effective parameters per
+    component."""
+    system = read_system(scenario.system)
+    if build:
+        domain.prepare(system)
+    problems = []
+    mds = {}
+    for c in system.components:
+        try:
+            mds[c.name] = check_archive(c.source)
+        except Exception as exc:
+            problems.append(f"component {c.name}: {exc}")
+    if problems:
+        raise ScenarioError(system.path, problems)
+    check_against_fmus(system, mds)
+    names = [c.name for c in system.components]
+    params = {}
+    for comp in scenario.parameters:
+        if comp not in names:
+            problems.append(
+                f"parameters.{comp}: no component {comp!r} in {system.path.name} (components: "
+                f"{', '.join(names)})"
+            )
+    for c in system.components:
+        model = mds[c.name].modelName
+        values = domain.parameters(model, c.parameters, scenario.parameters.get(c.name, {}))
+        variables = {v.name: v for v in mds[c.name].modelVariables}
+        for k in values:
+            v = variables.get(k)
+            if v is None or v.causality != "parameter":
+                allowed = ", ".join(n for n, x in variables.items() if x.causality == "parameter")
+                problems.append(
+                    f"parameters.{c.name}.{k}: {model} has no parameter {k!r} (parameters: {allowed})"
+                )
+        values = {k: v for k, v in values.items() if k in variables and variables[k].causality == "parameter"}
+        coerced, found = domain.coerce(model, variables, values, f"parameters.{c.name}")
+        problems += found
+        params[c.name] = coerced
+    for comp in scenario.rates:
+        if comp not in names:
+            problems.append(f"master.rates.{comp}: no component {comp!r} (components: {', '.join(names)})")
+    driven = {(k.dst, k.dst_var) for k in system.connections}
+    for var in scenario.extrapolate:
+        if tuple(var.split(".", 1)) not in driven:
+            problems.append(
+                f"master.extrapolate.{var}: not a connected input (inputs: "
+                f"{', '.join(sorted(f'{a}.{b}' for a, b in driven))})"
+            )
+    for var in scenario.record:
+        comp, name = var.split(".", 1)
+        if comp not in mds:
+            problems.append(f"output.variables: {var!r} names no component (components: {', '.join(names)})")
+            continue
+        v = next((x for x in mds[comp].modelVariables if x.name == name), None)
+        if v is None or v.causality != "output" or v.type != "Real":
+            allowed = ", ".join(x.name for x in mds[comp].modelVariables if x.causality == "output")
+            problems.append(f"output.variables: {var!r} is not a Real output of {comp} (outputs: {allowed})")
+    if problems:
+        raise ScenarioError(scenario.path, problems)
+    return system, mds, params
+
+
+class Cosimulation:
+    """The instantiated system: slaves with their buffers, ready to be initialised and stepped."""
+
+    def __init__(self, scenario: Scenario, system: SystemDescription, params: dict, record: tuple):
+        self.scenario, self.system = scenario, system
+        self.slaves: list[FmuSlave] = []
+        try:
+            for c in system.components:
+                self.slaves.append(FmuSlave(c.source, c.name))
+        except BaseException:
+            self.close()
+            raise
+        self.params = params
+        # layout of Y: per slave, the outputs that feed a connection or the recorder
+        used = {c.name: [] for c in system.components}
+        for conn in system.connections:
+            used[conn.src].append(conn.src_var)
+        for var in record:
+            comp, name = var.split(".", 1)
+            used[comp].append(name)
+        slots, offset = {}, 0
+        layout = []
+        for c in system.components:
+            outs = list(dict.fromkeys(used[c.name]))
+            layout.append((c.name, outs, offset))
+            for i, name in enumerate(outs):
+                slots[(c.name, name)] = offset + i
+            offset += len(outs)
+        self.slots = slots
+        self.names = [None] * offset  #: (instance, variable) of each entry of Y
+        for key, i in slots.items():
+            self.names[i] = key
+        self.Y = np.zeros(offset)
+        self.io = []
+        for slave, (name, outs, off) in zip(self.slaves, layout):
+            conns = [k for k in system.connections if k.dst == name]
+            io = SlaveIO(
+                slave, [k.dst_var for k in conns], [slots[(k.src, k.src_var)] for k in conns], outs, off
+            )
+            io.bind(self.Y)
+            self.io.append(io)
+
+    def initialize(self, algorithm):
+        sc = self.scenario
+        for s in self.slaves:
+            s.setup(sc.start_time, sc.stop_time)
+            for k, v in self.params.get(s.name, {}).items():
+                s.set_start(k, v)
+            s.enter_init()
+        if sc.initial_exchange == "single-pass":
+            # one pass in signal-flow order in Initialization Mode, nothing after: inputs upstream of a
+            # feedback keep their start values for the first step (what fmpy's container FMU does)
+            algorithm.initial_exchange(sweeps=1, settle=False)
+            for s in self.slaves:
+                s.exit_init()
+            return
+        algorithm.initial_exchange()
+        for s in self.slaves:
+            s.exit_init()
+        algorithm.initial_exchange()
+
+    def close(self):
+        for s in self.slaves:
+            s.close()
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _either(stop, flag):
+    return flag if stop is None or stop is flag else (lambda: flag.requested or stop())
+
+
+def make_algorithm(scenario: Scenario, cosim: Cosimulation):
+    """The scenario's algorithm over the instantiated system, configured (rates, extrapolation, exchange
+    order, time grid, step timeout): ``(algorithm, output every k steps, rows)``. What may combine with what
+    is checked by the scenario (``Scenario.problems``)."""
+    for io in cosim.io:
+        io.rate = scenario.rates.get(io.name, 1)
+        io.set_extrapolation(
+            [
+                EXTRAPOLATION[scenario.extrapolate.get(f"{io.name}.{v}", scenario.extrapolation)]
+                for v in io.inputs
+            ]
+        )
+    if scenario.algorithm == "adaptive":
+        from .adaptive import AdaptiveJacobi
+
+        algorithm = AdaptiveJacobi(
+            cosim.io, scenario.start_time, scenario.stop_time, scenario.adaptive, h0=scenario.step
+        )
+        every, n_rows = 1, round((scenario.stop_time - scenario.start_time) / scenario.output_interval) + 1
+    else:
+        algorithm = ALGORITHMS[scenario.algorithm](cosim.io, scenario.start_time, scenario.step)
+        every = round(scenario.output_interval / scenario.step)
+        n_rows = scenario.n_steps // every + 1
+    algorithm.time_grid = scenario.time_grid
+    if scenario.exchange == "connection-order":
+        by = {io.name: io for io in cosim.io}
+        plan = {}
+        for k in cosim.system.connections:
+            plan.setdefault(k.dst, [])
+            if by[k.src] not in plan[k.dst]:
+                plan[k.dst].append(by[k.src])
+        algorithm.exchange_plan = [(by[d], srcs) for d, srcs in plan.items()]
+    return algorithm, every, n_rows
+
+
+def _set_timeouts(scenario: Scenario, cosim: Cosimulation, meta: dict) -> None:
+    if scenario.step_timeout > 0:
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for s in cosim.slaves:
+                s.timeout = scenario.step_timeout
+        else:
+            meta["warnings"] = ["master.step_timeout is not enforced off the main thread (no SIGALRM there)"]
+
+
+def _drive(scenario: Scenario, algorithm, recorder, n_rows: int, *, stop, progress, names, meta, out_dir):
+    """Step to the end (or a stop): ``(complete, steps done)``."""
+    n_steps = scenario.n_steps
+    if scenario.algorithm != "adaptive":
+        done = stepping_loop(algorithm, n_steps, [recorder], stop=stop, progress=progress, names=names)
+        return done == n_steps, done
+    algorithm.run(scenario.output_interval, [recorder], stop=stop, progress=progress, names=names)
+    meta["adaptive"] = algorithm.summary()
+    complete = recorder.rows == n_rows
+    done = n_steps if complete else round((recorder.rows - 1) * scenario.output_interval / scenario.step)
+    if out_dir is not None:
+        with open(out_dir / "steps.csv", "w") as f:
+            f.write('"time","step","error_estimate","accepted"\n')
+            f.writelines(f"{t!r},{h!r},{e!r},{int(ok)}\n" for t, h, e, ok, _ in algorithm.steps)
+    return complete, done
+
+
+def _metadata(scenario: Scenario, system: SystemDescription, mds: dict, params: dict, domain: Domain) -> dict:
+    return {
+        "scenario": {
+            "name": scenario.name,
+            "file": str(scenario.path),
+            "sha256": _digest(scenario.path),
+            "description": scenario.description,
+        },
+        "system": {
+            "file": str(system.path),
+            "sha256": _digest(system.path),
+            "fmus": {
+                c.name: {"file": str(c.source), "sha256": _digest(c.source), "model": mds[c.name].modelName}
+                for c in system.components
+            },
+        },
+        "master": {
+            "algorithm": scenario.algorithm,
+            "extrapolation": scenario.extrapolation,
+            "rates": scenario.rates,
+            "step": scenario.step,
+            "start_time": scenario.start_time,
+            "stop_time": scenario.stop_time,
+            "steps": scenario.n_steps,
+            "output_interval": scenario.output_interval,
+        },
+        "parameters": params,
+        "versions": versions(domain),
+    }
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    domain: Domain = GENERIC,
+    out_dir: Path | None = None,
+    stop=None,
+    progress=None,
+    build: bool = True,
+    hook=None,
+) -> RunResult:
+    """Co-simulate ``scenario``; write ``results.csv`` and ``metadata.json`` into ``out_dir`` if given.
+
+    Raises ``ScenarioError`` before anything runs if the scenario or system is invalid. An FMU failure (its
+    instantiation included) or a stop request does not raise: the result comes back with ``complete = False``
+    and ``error`` set, and ``metadata.json`` says so. A signal that must end the work at once (``Interrupted``,
+    ``KeyboardInterrupt``) is re-raised after the folder is marked ``interrupted``. ``hook(algorithm)`` sees
+    (and may adjust) the algorithm before it runs: tests and instrumentation.
+    """
+    system, mds, params = load_system(scenario, domain=domain, build=build)
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        # marked as running until the end rewrites it: after a kill -9 the folder says it is incomplete
+        running = {"command": "run", "complete": False, "status": "running", "pid": os.getpid()}
+        write_json(out_dir / "metadata.json", {"run": running})
+    meta = _metadata(scenario, system, mds, params, domain)
+    # a signal stops any run at its next communication point, whoever called it (runfolder.STOP)
+    stop = _either(stop, STOP)
+    t_wall = time.perf_counter()
+    cosim = recorder = failure = abort = None
+    complete, error, steps_done, every = False, None, 0, 1
+    try:
+        cosim = Cosimulation(scenario, system, params, scenario.record)
+        algorithm, every, n_rows = make_algorithm(scenario, cosim)
+        recorder = Recorder(
+            out_dir / "results.csv" if out_dir else None,
+            list(scenario.record),
+            [cosim.slots[tuple(v.split(".", 1))] for v in scenario.record],
+            every,
+            n_rows,
+        )
+        if hook is not None:
+            hook(algorithm)
+        cosim.initialize(algorithm)
+        _set_timeouts(scenario, cosim, meta)
+        t_loop = time.perf_counter()
+        complete, steps_done = _drive(
+            scenario, algorithm, recorder, n_rows, stop=stop, progress=progress, names=cosim.names,
+            meta=meta, out_dir=out_dir,
+        )  # fmt: skip
+        meta["loop_wall_time"] = time.perf_counter() - t_loop
+        if not complete:
+            error = f"interrupted at t = {scenario.start_time + steps_done * scenario.step:.9g} s"
+    except CosimError as exc:
+        failure, error = exc, str(exc)
+        steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
+    except BaseException as exc:  # a signal that ends the work at once: mark the folder, then let it go on
+        abort, error = exc, f"interrupted ({exc or type(exc).__name__})"
+        steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
+    finally:
+        if recorder is not None:
+            recorder.close()
+        if cosim is not None:
+            cosim.close()
+    interrupted = abort is not None or (not complete and stop is not None and stop())
+    meta["run"] = {
+        "command": "run",
+        "complete": complete,
+        "status": "complete" if complete else "interrupted" if interrupted else "failed",
+        "error": error,
+        "steps_done": steps_done,
+        "loop_wall_time": meta.pop("loop_wall_time", None),
+        "simulated_until": scenario.start_time + steps_done * scenario.step,
+        "wall_time": time.perf_counter() - t_wall,
+    }
+    if abort is not None:
+        if out_dir is not None:
+            write_json(out_dir / "metadata.json", meta)
+        raise abort
+    signals = recorder.result() if recorder else {"time": np.zeros(0)}
+    fault = fault_event(failure, None if complete else error)
+    meta["events"] = domain.events(signals) + ([fault] if fault else [])
+    if out_dir is not None:
+        write_json(out_dir / "metadata.json", meta)
+    return RunResult(scenario, signals, meta, out_dir, complete, error)

@@ -1,0 +1,92 @@
+"""The engine is generic: it runs a system of FMUs that are not pneucosim's, in a process that never imports
+pneucosim's models, controller, builder or domain; and its faults are typed, not read from messages."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from pneucosim.fmus.builder import build_script
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parent.parent
+
+SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="foreign">
+  <ssd:System name="foreign">
+    <ssd:Elements>
+      <ssd:Component name="source" source="{ramp}"/>
+      <ssd:Component name="sum" source="{integrator}"/>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="source" startConnector="y" endElement="sum" endConnector="u"/>
+    </ssd:Connections>
+  </ssd:System>
+</ssd:SystemStructureDescription>
+"""
+
+CHILD = """
+import json, sys
+from pneucosim.orchestrator import engine, scenario
+sc = scenario.load(sys.argv[1])
+r = engine.simulate(sc)
+ours = [m for m in sys.modules if m.startswith("pneucosim.")]
+print(json.dumps({"complete": r.complete, "x": [float(v) for v in r.signals["sum.x"]],
+                  "y": [float(v) for v in r.signals["source.y"]], "modules": ours,
+                  "events": r.metadata["events"]}))
+"""
+
+
+@pytest.fixture(scope="module")
+def foreign(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("foreign")
+    fmus = {
+        name: build_script(ROOT / "tests" / "foreign_fmus" / f"{name}_fmu.py", out / f"{name}.fmu")
+        for name in ("ramp", "integrator")
+    }
+    (out / "foreign.ssd").write_text(SSD.format(**{k: v.as_posix() for k, v in fmus.items()}))
+    return out
+
+
+def _scenario(folder: Path, name: str, params: str) -> Path:
+    path = folder / f"{name}.toml"
+    path.write_text(
+        'system = "foreign.ssd"\n[experiment]\nstop_time = 1.0\n[master]\nstep = 0.01\n'
+        f'[output]\ninterval = 0.01\nvariables = ["source.y", "sum.x"]\n{params}'
+    )
+    return path
+
+
+def test_the_engine_runs_foreign_fmus_without_pneucosims_models(foreign):
+    sc = _scenario(foreign, "ramp", "[parameters.source]\nslope = 2\n")
+    proc = subprocess.run(
+        [sys.executable, "-c", CHILD, str(sc)], capture_output=True, text=True, timeout=120, cwd=foreign
+    )
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)
+    assert got["complete"] and got["events"] == []
+    # Jacobi: the integrator sees y(t_k) = 2 t_k over each step of h = 0.01: x_n = 2 h^2 n (n - 1) / 2
+    h = 0.01
+    assert got["y"][:3] == [0.0, 2 * h, 2 * 2 * h]
+    for n in (1, 10, 100):
+        assert got["x"][n] == pytest.approx(h * h * n * (n - 1), rel=1e-12)
+    domain = {"controller", "fmus.plant", "fmus.valve", "fmus.road", "fmus.builder", "orchestrator.models"}
+    loaded = {m.removeprefix("pneucosim.") for m in got["modules"]}
+    assert not loaded & (domain | {"orchestrator.cosim", "fmus.native"}), sorted(loaded)
+    assert not any(m.startswith("controller") for m in loaded)
+
+
+def test_the_engine_checks_parameters_by_the_model_description_types(foreign):
+    from pneucosim.orchestrator import engine, scenario
+    from pneucosim.orchestrator.errors import ScenarioError
+
+    sc = scenario.load(_scenario(foreign, "bad", '[parameters.source]\nslope = "steep"\nnosuch = 1.0\n'))
+    with pytest.raises(ScenarioError) as info:
+        engine.load_system(sc)
+    problems = " ".join(info.value.problems)
+    assert "parameters.source.slope = 'steep': must be Real" in problems
+    assert "parameters.source.nosuch: Ramp has no parameter 'nosuch'" in problems
