@@ -170,7 +170,7 @@ def _runs(t: Tuning, sc):
 def evaluate(p: dict, case: dict, t: Tuning) -> dict:
     """One candidate, anywhere (a Dask task): its runs' metrics and score; never raises."""
     from . import cosim, metrics, reference, scenario
-    from .sweep import materialise
+    from .tasks import materialise
 
     t0 = time.perf_counter()
     row = {"case": case["case"], **case["values"], "status": "failed", "error": "", "score": None}

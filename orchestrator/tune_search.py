@@ -66,7 +66,7 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) 
     from scipy.optimize import differential_evolution
 
     from . import cosim, scenario
-    from .sweep import run_tasks, scenario_payload
+    from .tasks import run_tasks, scenario_payload
 
     out_dir = Path(out_dir)
     p = scenario_payload(t.base)

@@ -120,7 +120,10 @@ FLOORS = {
     "studies": [
         *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),
         *(f"orchestrator/{m}.py" for m in ("report", "sweep", "tune", "tune_search", "agreement")),
-        *(f"orchestrator/{m}.py" for m in ("inprocess", "baseline", "docs", "ssp_export")),
+        *(
+            f"orchestrator/{m}.py"
+            for m in ("inprocess", "baseline", "docs", "ssp_export", "sweep_file", "tasks")
+        ),
     ],
     "cli": ["orchestrator/cli.py"],
 }

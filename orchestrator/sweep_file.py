@@ -1,0 +1,260 @@
+"""The sweep file: its keys, axes and cases (``sweep.py`` runs them). See ``sweep.py`` for the format."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from .errors import ScenarioError
+
+MODES = ("grid", "monte-carlo", "both")
+DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
+
+
+def _keys(*toml: str):
+    """The sweep file's keys a field is read from: the allowed keys are derived from the fields."""
+    return {"toml": toml}
+
+
+@dataclass(frozen=True)
+class Axis:
+    name: str = field(metadata=_keys("name"))
+    #: ``parameter = "component.parameter"`` gives both
+    component: str = field(metadata=_keys("parameter"))
+    parameter: str = field(metadata=_keys("parameter"))
+    #: grid values, listed or as ``range = [start, stop, count]``
+    values: tuple | None = field(default=None, metadata=_keys("values", "range"))
+    #: Monte Carlo distribution
+    distribution: dict | None = field(default=None, metadata=_keys("distribution"))
+
+
+@dataclass(frozen=True)
+class Sweep:
+    path: Path
+    base: Path = field(metadata=_keys("base"))
+    mode: str = field(metadata=_keys("mode"))
+    samples: int = field(metadata=_keys("samples"))
+    seed: int = field(metadata=_keys("seed"))
+    stop_time: float | None = field(metadata=_keys("stop_time"))
+    metrics: tuple = field(metadata=_keys("metrics"))
+    axes: tuple = field(default_factory=tuple, metadata=_keys("axis"))
+
+    def cases(self) -> list[dict]:
+        """Every case: ``{"case": id, "values": {axis: value}}``; the id hashes the values (stable for resume)."""
+        grid = [a for a in self.axes if a.values is not None]
+        mc = [a for a in self.axes if a.distribution is not None]
+        points = [
+            dict(zip([a.name for a in grid], combo)) for combo in itertools.product(*[a.values for a in grid])
+        ]
+        if self.mode == "grid" or not mc:
+            draws = [{}]
+        else:
+            rng = np.random.Generator(np.random.PCG64(self.seed))
+            draws = []
+            for _ in range(self.samples):
+                d = {}
+                for a in mc:
+                    dist = a.distribution
+                    if dist["kind"] == "uniform":
+                        d[a.name] = float(rng.uniform(dist["low"], dist["high"]))
+                    elif dist["kind"] == "normal":
+                        d[a.name] = float(rng.normal(dist["mean"], dist["std"]))
+                    else:
+                        d[a.name] = dist["values"][int(rng.integers(len(dist["values"])))]
+                draws.append(d)
+        if self.mode == "monte-carlo":
+            points = [{}]
+        cases = []
+        for p in points:
+            for d in draws:
+                values = {**p, **d}
+                key = json.dumps(values, sort_keys=True)
+                cases.append({"case": hashlib.sha256(key.encode()).hexdigest()[:12], "values": values})
+        return cases
+
+
+def _file_keys(cls) -> set:
+    return {k for f in fields(cls) for k in f.metadata.get("toml", ())}
+
+
+_TOP, _AXIS = _file_keys(Sweep), _file_keys(Axis)
+
+
+def _read(path: Path) -> dict:
+    try:
+        return tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ScenarioError(path, [f"cannot read the sweep file: {exc.strerror or exc}"]) from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
+
+
+def _top_level(data: dict, path: Path, problems: list) -> dict:
+    """The file's keys other than the axes, checked: ``base`` (resolved), ``mode``, ``samples``, ``seed``,
+    ``stop_time``, ``metrics``."""
+    for k in data:
+        if k not in _TOP:
+            problems.append(f"{k}: unknown key (allowed: {', '.join(sorted(_TOP))})")
+    base, base_path = data.get("base"), path
+    if not isinstance(base, str) or not base:
+        problems.append(f"base = {base!r}: must name the base scenario file (relative to {path.parent})")
+    else:
+        base_path = (path.parent / base).resolve()
+        if not base_path.is_file():
+            problems.append(f"base = {base!r}: no such file {base_path}")
+    mode = data.get("mode", "grid")
+    if not isinstance(mode, str) or mode not in MODES:
+        problems.append(f"mode = {mode!r}: must be one of {', '.join(MODES)}")
+    samples, seed = data.get("samples", 10), data.get("seed", 0)
+    for key, v, lo in (("samples", samples, 1), ("seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            problems.append(f"{key} = {v!r}: must be an integer >= {lo}")
+    stop = data.get("stop_time")
+    if stop is not None and (
+        isinstance(stop, bool) or not isinstance(stop, (int, float)) or not math.isfinite(stop) or stop <= 0
+    ):
+        problems.append(f"stop_time = {stop!r}: must be a finite number > 0 [s]")
+    return {"base": base_path, "mode": mode, "samples": samples, "seed": seed, "stop_time": stop,
+            "metrics": _metrics(data, problems)}  # fmt: skip
+
+
+def _metrics(data: dict, problems: list) -> list:
+    from . import metrics as _m
+
+    mets = data.get("metrics", ["rms_acceleration", "max_abs_rsd", "max_rtf", "rms_command"])
+    if not isinstance(mets, list) or not mets or not all(isinstance(m, str) for m in mets):
+        problems.append(f"metrics = {mets!r}: must be a non-empty list of metric names")
+        return []
+    for m in mets:
+        if m not in _m.NAMES:
+            problems.append(f"metrics: {m!r} is not a metric (metrics: {', '.join(_m.NAMES)})")
+    return mets
+
+
+def _finite_numbers(d: dict, keys) -> bool:
+    return all(
+        isinstance(d[k], (int, float)) and not isinstance(d[k], bool) and math.isfinite(d[k]) for k in keys
+    )
+
+
+def _grid_values(where: str, kind: str, a: dict, problems: list):
+    """The grid values of an axis with ``values`` or ``range``, or None (a problem said why)."""
+    if kind == "values":
+        v = a["values"]
+        if not isinstance(v, list) or not v or any(isinstance(x, (list, dict)) for x in v):
+            problems.append(f"{where}.values = {v!r}: must be a non-empty list of numbers or strings")
+            return None
+        if any(isinstance(x, float) and not math.isfinite(x) for x in v):
+            problems.append(f"{where}.values = {v!r}: must be finite")
+            return None
+        return tuple(v)
+    r = a["range"]
+    ok = (
+        isinstance(r, dict)
+        and set(r) == {"start", "stop", "num"}
+        and _finite_numbers(r, r)
+        and isinstance(r["num"], int)
+        and r["num"] >= 1
+    )
+    if not ok:
+        problems.append(
+            f"{where}.range = {r!r}: must be {{start = number, stop = number, num = integer >= 1}}"
+        )
+        return None
+    return tuple(float(x) for x in np.linspace(r["start"], r["stop"], r["num"]))
+
+
+def _distribution(where: str, d, problems: list):
+    """A Monte Carlo axis's distribution, checked, or None (a problem said why)."""
+    dkind = d.get("kind") if isinstance(d, dict) else None
+    if not isinstance(dkind, str) or dkind not in DISTRIBUTIONS:
+        problems.append(f"{where}.distribution = {d!r}: kind must be one of {', '.join(DISTRIBUTIONS)}")
+        return None
+    need = DISTRIBUTIONS[dkind]
+    if set(d) != {"kind", *need}:
+        problems.append(f"{where}.distribution: {dkind} takes exactly {', '.join(need)}")
+    elif dkind == "choice":
+        if isinstance(d["values"], list) and d["values"]:
+            return dict(d)
+        problems.append(f"{where}.distribution.values = {d['values']!r}: must be a non-empty list")
+    elif not _finite_numbers(d, need):
+        problems.append(f"{where}.distribution: {', '.join(need)} must be finite numbers")
+    elif dkind == "uniform" and not d["low"] < d["high"]:
+        problems.append(f"{where}.distribution: low = {d['low']!r} must be < high = {d['high']!r}")
+    elif dkind == "normal" and not d["std"] > 0:
+        problems.append(f"{where}.distribution.std = {d['std']!r}: must be > 0")
+    else:
+        return dict(d)
+    return None
+
+
+def _axis(i: int, a, names: set, problems: list):
+    """The ``[[axis]]`` table number ``i``, checked, or None (a problem said why)."""
+    where = f"axis[{i}]"
+    if not isinstance(a, dict):
+        problems.append(f"{where} = {a!r}: must be a table")
+        return None
+    for k in a:
+        if k not in _AXIS:
+            problems.append(f"{where}.{k}: unknown key (allowed: {', '.join(sorted(_AXIS))})")
+    name, param = a.get("name"), a.get("parameter")
+    if not isinstance(name, str) or not name or name in names:
+        problems.append(f"{where}.name = {name!r}: must be a unique non-empty string")
+    else:
+        names.add(name)
+    if not isinstance(param, str) or param.count(".") != 1:
+        problems.append(f'{where}.parameter = {param!r}: must be "component.parameter"')
+        return None
+    comp, par = param.split(".")
+    kinds = [k for k in ("values", "range", "distribution") if k in a]
+    if len(kinds) != 1:
+        problems.append(f"{where}: needs exactly one of values, range, distribution (has {kinds or 'none'})")
+        return None
+    if kinds[0] == "distribution":
+        d = _distribution(where, a["distribution"], problems)
+        return None if d is None else Axis(name, comp, par, distribution=d)
+    values = _grid_values(where, kinds[0], a, problems)
+    return None if values is None else Axis(name, comp, par, values=values)
+
+
+def load(path) -> Sweep:
+    """Read and validate a sweep file; raise ``ScenarioError`` listing every problem."""
+    path = Path(path)
+    data = _read(path)
+    problems = []
+    top = _top_level(data, path, problems)
+    raw = data.get("axis", [])
+    if not isinstance(raw, list) or not raw:
+        problems.append("axis: at least one [[axis]] table is needed")
+        raw = []
+    names = set()
+    axes = [ax for ax in (_axis(i, a, names, problems) for i, a in enumerate(raw)) if ax is not None]
+    mode = top["mode"]
+    if mode != "grid" and not any(a.distribution for a in axes) and not problems:
+        problems.append(f"mode = {mode!r}: needs at least one axis with a distribution")
+    if mode == "grid" and any(a.distribution for a in axes):
+        problems.append('mode = \'grid\': an axis has a distribution; use mode = "monte-carlo" or "both"')
+    if problems:
+        raise ScenarioError(path, problems)
+    stop = top["stop_time"]
+    return Sweep(
+        path,
+        top["base"],
+        mode,
+        top["samples"],
+        top["seed"],
+        float(stop) if stop is not None else None,
+        tuple(top["metrics"]),
+        tuple(axes),
+    )
