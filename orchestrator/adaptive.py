@@ -36,6 +36,47 @@ class AdaptiveJacobi(Algorithm):
     The initial exchange is the fixed-step algorithms' (``Algorithm.initial_exchange``)."""
 
     name = "adaptive"
+    fixed_step = False
+
+    @classmethod
+    def from_scenario(cls, sc, slaves):
+        return cls(slaves, sc.start_time, sc.stop_time, sc.adaptive, h0=sc.step)
+
+    @classmethod
+    def output_plan(cls, sc) -> tuple[int, int]:
+        """Every accepted point on the output grid is recorded: one row per output interval."""
+        return 1, round((sc.stop_time - sc.start_time) / sc.output_interval) + 1
+
+    @classmethod
+    def problems(cls, sc) -> list[str]:
+        problems = super().problems(sc)
+        if sc.rates:
+            problems.append(
+                "master.algorithm = 'adaptive': multi-rate is not combined with the adaptive step"
+            )
+        ad = sc.adaptive
+        if set(ad) == set(cls.OPTIONS) and all(isinstance(v, (int, float)) for v in ad.values()):
+            if ad["h_min"] > ad["h_max"]:
+                problems.append(
+                    f"master.adaptive.h_min = {ad['h_min']!r}: must not exceed h_max = {ad['h_max']!r}"
+                )
+            if not ad["safety"] < 1.0:
+                problems.append(f"master.adaptive.safety = {ad['safety']!r}: must be < 1")
+        return problems
+
+    #: the error control's options (``master.adaptive``) and their defaults
+    OPTIONS = {"rtol": 1e-3, "atol": 1e-6, "h_min": 1e-5, "h_max": 4e-3, "safety": 0.9}
+
+    def run(self, sc, observers, *, stop=None, progress=None, names=None) -> tuple[bool, int]:
+        rows = self.run_to_end(sc.output_interval, observers, stop=stop, progress=progress, names=names)
+        complete = rows == self.output_plan(sc)[1] - 1
+        return complete, sc.n_steps if complete else round(rows * sc.output_interval / sc.step)
+
+    def write_log(self, out_dir) -> None:
+        """``steps.csv``: every attempted step, accepted or not."""
+        with open(out_dir / "steps.csv", "w") as f:
+            f.write('"time","step","error_estimate","accepted"\n')
+            f.writelines(f"{t!r},{h!r},{e!r},{int(ok)}\n" for t, h, e, ok, _ in self.steps)
 
     def __init__(self, slaves, t0: float, stop: float, options: dict, *, h0: float):
         super().__init__(slaves, t0, h0)
@@ -67,8 +108,9 @@ class AdaptiveJacobi(Algorithm):
             io.u += W[:, 2] * H2[src]
             io.slave.set_real(io.in_vr, io.n_in, io.u, io.u_ptr)
 
-    def run(self, interval: float, observers, *, stop=None, progress=None, names=None) -> int:
-        """Step to the stop time, observing at every output point; return the number of accepted steps."""
+    def run_to_end(self, interval: float, observers, *, stop=None, progress=None, names=None) -> int:
+        """Step to the stop time (or a stop), observing at every output point; the output points observed
+        after the first."""
         Y, opts = self.Y, self.opts
         H1, H2 = Y.copy(), Y.copy()
         t_hist = [self.t0_ns, self.t0_ns, self.t0_ns]
@@ -84,7 +126,7 @@ class AdaptiveJacobi(Algorithm):
         reported = 0
         while t_ns < self.stop_ns:
             if stop is not None and stop():
-                return accepted
+                return k_obs
             if self.schedule is not None:
                 h_ns = self.schedule[accepted]
             else:
@@ -155,7 +197,7 @@ class AdaptiveJacobi(Algorithm):
             if progress is not None and (t_ns - self.t0_ns) * 100 // total > reported:
                 reported = (t_ns - self.t0_ns) * 100 // total
                 progress(t_ns - self.t0_ns, total)
-        return accepted
+        return k_obs
 
     def accepted_ns(self) -> list[int]:
         """The accepted step sizes [ns], in order (a ``schedule`` that replays this run)."""

@@ -22,9 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .algorithms import ALGORITHMS
 from .errors import CosimError, ScenarioError
 from .fmi import FmuSlave, check_archive
-from .master import ALGORITHMS, EXTRAPOLATION, Recorder, SlaveIO, stepping_loop
+from .master import EXTRAPOLATION, Recorder, SlaveIO
 from .runfolder import STOP, write_json
 from .scenario import Scenario
 from .system import SystemDescription, check_against_fmus, read_system
@@ -256,8 +257,8 @@ def _either(stop, flag):
 
 def make_algorithm(scenario: Scenario, cosim: Cosimulation):
     """The scenario's algorithm over the instantiated system, configured (rates, extrapolation, exchange
-    order, time grid, step timeout): ``(algorithm, output every k steps, rows)``. What may combine with what
-    is checked by the scenario (``Scenario.problems``)."""
+    order, time grid): ``(algorithm, output every k steps, rows)``. What may combine with what is each
+    algorithm's ``problems``, checked with the scenario."""
     for io in cosim.io:
         io.rate = scenario.rates.get(io.name, 1)
         io.set_extrapolation(
@@ -266,17 +267,9 @@ def make_algorithm(scenario: Scenario, cosim: Cosimulation):
                 for v in io.inputs
             ]
         )
-    if scenario.algorithm == "adaptive":
-        from .adaptive import AdaptiveJacobi
-
-        algorithm = AdaptiveJacobi(
-            cosim.io, scenario.start_time, scenario.stop_time, scenario.adaptive, h0=scenario.step
-        )
-        every, n_rows = 1, round((scenario.stop_time - scenario.start_time) / scenario.output_interval) + 1
-    else:
-        algorithm = ALGORITHMS[scenario.algorithm](cosim.io, scenario.start_time, scenario.step)
-        every = round(scenario.output_interval / scenario.step)
-        n_rows = scenario.n_steps // every + 1
+    cls = ALGORITHMS[scenario.algorithm]
+    algorithm = cls.from_scenario(scenario, cosim.io)
+    every, n_rows = cls.output_plan(scenario)
     algorithm.time_grid = scenario.time_grid
     if scenario.exchange == "connection-order":
         by = {io.name: io for io in cosim.io}
@@ -298,23 +291,6 @@ def _set_timeouts(scenario: Scenario, cosim: Cosimulation, meta: dict) -> None:
                 s.timeout = scenario.step_timeout
         else:
             meta["warnings"] = ["master.step_timeout is not enforced off the main thread (no SIGALRM there)"]
-
-
-def _drive(scenario: Scenario, algorithm, recorder, n_rows: int, *, stop, progress, names, meta, out_dir):
-    """Step to the end (or a stop): ``(complete, steps done)``."""
-    n_steps = scenario.n_steps
-    if scenario.algorithm != "adaptive":
-        done = stepping_loop(algorithm, n_steps, [recorder], stop=stop, progress=progress, names=names)
-        return done == n_steps, done
-    algorithm.run(scenario.output_interval, [recorder], stop=stop, progress=progress, names=names)
-    meta["adaptive"] = algorithm.summary()
-    complete = recorder.rows == n_rows
-    done = n_steps if complete else round((recorder.rows - 1) * scenario.output_interval / scenario.step)
-    if out_dir is not None:
-        with open(out_dir / "steps.csv", "w") as f:
-            f.write('"time","step","error_estimate","accepted"\n')
-            f.writelines(f"{t!r},{h!r},{e!r},{int(ok)}\n" for t, h, e, ok, _ in algorithm.steps)
-    return complete, done
 
 
 def _metadata(scenario: Scenario, system: SystemDescription, mds: dict, params: dict, domain: Domain) -> dict:
@@ -394,11 +370,14 @@ def simulate(
         cosim.initialize(algorithm)
         _set_timeouts(scenario, cosim, meta)
         t_loop = time.perf_counter()
-        complete, steps_done = _drive(
-            scenario, algorithm, recorder, n_rows, stop=stop, progress=progress, names=cosim.names,
-            meta=meta, out_dir=out_dir,
-        )  # fmt: skip
+        complete, steps_done = algorithm.run(
+            scenario, [recorder], stop=stop, progress=progress, names=cosim.names
+        )
         meta["loop_wall_time"] = time.perf_counter() - t_loop
+        if algorithm.summary() is not None:
+            meta[algorithm.name] = algorithm.summary()
+        if out_dir is not None:
+            algorithm.write_log(out_dir)
         if not complete:
             error = f"interrupted at t = {scenario.start_time + steps_done * scenario.step:.9g} s"
     except CosimError as exc:

@@ -95,9 +95,52 @@ class SlaveIO:
 
 
 class Algorithm:
-    """Fixed base communication step ``h`` from ``t0``; subclasses implement ``_step_impl``."""
+    """Fixed base communication step ``h`` from ``t0``; subclasses implement ``_step_impl``.
+
+    Every algorithm, fixed-step or not, is built from the scenario (``from_scenario``), says how its output
+    is sampled (``output_plan``), runs to the end (``run``) and knows what it may be combined with
+    (``problems``, which the scenario checks); ``engine.make_algorithm`` is the one factory."""
 
     name = "abstract"
+    fixed_step = True
+
+    @classmethod
+    def from_scenario(cls, sc, slaves: list[SlaveIO]):
+        return cls(slaves, sc.start_time, sc.step)
+
+    @classmethod
+    def output_plan(cls, sc) -> tuple[int, int]:
+        """``(record every k base steps, rows of output)``."""
+        every = round(sc.output_interval / sc.step)
+        return every, sc.n_steps // every + 1
+
+    @classmethod
+    def problems(cls, sc) -> list[str]:
+        """What of the scenario's master options this algorithm cannot honour."""
+        problems, single_rate = [], not sc.rates
+        if sc.exchange == "connection-order" and (
+            cls.name != "jacobi" or not single_rate or sc.extrapolate or sc.extrapolation != "zoh"
+        ):
+            problems.append(
+                "master.exchange = 'connection-order': only for single-rate \"jacobi\" with zero-order hold"
+            )
+        if sc.time_grid == "products" and (not cls.fixed_step or not single_rate):
+            problems.append(
+                'master.time = \'products\': only for a fixed single-rate step ("jacobi", "gauss-seidel")'
+            )
+        return problems
+
+    def run(self, sc, observers, *, stop=None, progress=None, names=None) -> tuple[bool, int]:
+        """Step to the scenario's end or a stop: ``(complete, base steps done)``."""
+        done = stepping_loop(self, sc.n_steps, observers, stop=stop, progress=progress, names=names)
+        return done == sc.n_steps, done
+
+    def summary(self) -> dict | None:
+        """What the run did, for ``metadata.json`` (under the algorithm's name), or None."""
+        return None
+
+    def write_log(self, out_dir) -> None:
+        """Files of the algorithm's own beside ``results.csv`` (none here)."""
 
     def __init__(self, slaves: list[SlaveIO], t0: float, h: float):
         self.slaves = slaves
@@ -199,6 +242,15 @@ class GaussSeidel(Algorithm):
     """Slaves step one after another in signal-flow order; each sees its predecessors' new outputs."""
 
     name = "gauss-seidel"
+
+    @classmethod
+    def problems(cls, sc) -> list[str]:
+        own = []
+        if sc.rates or sc.extrapolation != "zoh" or sc.extrapolate:
+            own.append(
+                'master.algorithm = \'gauss-seidel\': multi-rate and extrapolation need "jacobi" or "adaptive"'
+            )
+        return own + super().problems(sc)
 
     def _step_impl(self, n, t, h):
         for s in self.slaves:

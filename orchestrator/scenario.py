@@ -29,11 +29,13 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
+from . import algorithms
+from .adaptive import AdaptiveJacobi
 from .errors import ScenarioError
 
-ALGORITHMS = ("jacobi", "gauss-seidel", "adaptive")
+ALGORITHMS = tuple(algorithms.ALGORITHMS)
 EXTRAPOLATIONS = ("zoh", "linear", "quadratic")
-ADAPTIVE_KEYS = {"rtol": 1e-3, "atol": 1e-6, "h_min": 1e-5, "h_max": 4e-3, "safety": 0.9}
+ADAPTIVE_KEYS = AdaptiveJacobi.OPTIONS  #: the adaptive step's options (the algorithm owns them)
 INITIAL_EXCHANGE = ("iterate", "single-pass")
 EXCHANGES = ("simultaneous", "connection-order")
 TIME_GRIDS = ("nanoseconds", "products")
@@ -210,34 +212,9 @@ def _timing_problems(sc: Scenario) -> list[str]:
 
 
 def _master_problems(sc: Scenario) -> list[str]:
-    """The compatibility rules of the master's options."""
-    problems = []
-    alg, single_rate = sc.algorithm, not sc.rates
-    if alg == "gauss-seidel" and (not single_rate or sc.extrapolation != "zoh" or sc.extrapolate):
-        problems.append(
-            'master.algorithm = \'gauss-seidel\': multi-rate and extrapolation need "jacobi" or "adaptive"'
-        )
-    if sc.exchange == "connection-order" and (
-        alg != "jacobi" or not single_rate or sc.extrapolate or sc.extrapolation != "zoh"
-    ):
-        problems.append(
-            "master.exchange = 'connection-order': only for single-rate \"jacobi\" with zero-order hold"
-        )
-    if sc.time_grid == "products" and (alg == "adaptive" or not single_rate):
-        problems.append(
-            'master.time = \'products\': only for a fixed single-rate step ("jacobi", "gauss-seidel")'
-        )
-    if alg == "adaptive" and not single_rate:
-        problems.append("master.algorithm = 'adaptive': multi-rate is not combined with the adaptive step")
-    ad = sc.adaptive
-    if set(ad) == set(ADAPTIVE_KEYS) and all(isinstance(v, (int, float)) for v in ad.values()):
-        if ad["h_min"] > ad["h_max"]:
-            problems.append(
-                f"master.adaptive.h_min = {ad['h_min']!r}: must not exceed h_max = {ad['h_max']!r}"
-            )
-        if not ad["safety"] < 1.0:
-            problems.append(f"master.adaptive.safety = {ad['safety']!r}: must be < 1")
-    return problems
+    """The compatibility rules of the master's options: the chosen algorithm's (``algorithms.py``)."""
+    cls = algorithms.ALGORITHMS.get(sc.algorithm)
+    return cls.problems(sc) if cls is not None else []
 
 
 def _number(problems, where, value, *, positive=False, nonneg=False):
