@@ -263,10 +263,7 @@ def load(path) -> Scenario:
     return from_dict(data, path)
 
 
-def from_dict(data: dict, path: Path) -> Scenario:
-    """Validate a parsed scenario table (``path`` resolves the system file and names the file in errors)."""
-    path = Path(path)
-    problems: list[str] = []
+def _unknown_keys(data: dict, problems: list) -> None:
     for section, allowed in _allowed_keys().items():
         table = data if section == "" else data.get(section, {})
         if not isinstance(table, dict):
@@ -277,11 +274,9 @@ def from_dict(data: dict, path: Path) -> Scenario:
                 where = key if section == "" else f"{section}.{key}"
                 problems.append(f"{where}: unknown key (allowed: {', '.join(sorted(allowed))})")
 
-    def table(name):
-        t = data.get(name, {})
-        return t if isinstance(t, dict) else {}
 
-    kw: dict = {}
+def _identity(data: dict, path: Path, problems: list) -> dict:
+    """``name``, ``description`` and the ``system`` file (resolved)."""
     name = data.get("name", path.stem)
     if not isinstance(name, str) or not name or any(c in name for c in "/\\\0"):
         problems.append(f"name = {name!r}: must be a non-empty string without path separators")
@@ -298,20 +293,26 @@ def from_dict(data: dict, path: Path) -> Scenario:
         system_path = (path.parent / system).resolve()
         if not system_path.is_file():
             problems.append(f"system = {system!r}: no such file {system_path}")
+    return {"name": name, "description": description, "system": system_path}
 
-    exp, master, out, reg = table("experiment"), table("master"), table("output"), table("regress")
-    for key, target, t, opts in (
-        ("start_time", "start_time", exp, {}),
-        ("stop_time", "stop_time", exp, {"positive": True}),
-        ("step", "step", master, {"positive": True}),
-        ("step_timeout", "step_timeout", master, {"nonneg": True}),
-        ("interval", "output_interval", out, {"positive": True}),
+
+def _times(tables: dict, problems: list, kw: dict) -> None:
+    """The numbers of ``[experiment]``, ``[master]`` and ``[output]``."""
+    for section, key, target, opts in (
+        ("experiment", "start_time", "start_time", {}),
+        ("experiment", "stop_time", "stop_time", {"positive": True}),
+        ("master", "step", "step", {"positive": True}),
+        ("master", "step_timeout", "step_timeout", {"nonneg": True}),
+        ("output", "interval", "output_interval", {"positive": True}),
     ):
-        if key in t:
-            section = {id(exp): "experiment", id(master): "master", id(out): "output"}[id(t)]
-            v = _number(problems, f"{section}.{key}", t[key], **opts)
+        if key in tables[section]:
+            v = _number(problems, f"{section}.{key}", tables[section][key], **opts)
             if v is not None:
                 kw[target] = v
+
+
+def _master(master: dict, problems: list, kw: dict) -> None:
+    """The master's choices, per-input extrapolation, rates and the adaptive step's options."""
     for key, allowed in (
         ("algorithm", ALGORITHMS),
         ("initial_exchange", INITIAL_EXCHANGE),
@@ -346,16 +347,19 @@ def from_dict(data: dict, path: Path) -> Scenario:
     ad = master.get("adaptive", {})
     if not isinstance(ad, dict):
         problems.append(f"master.adaptive = {ad!r}: must be a table ({', '.join(ADAPTIVE_KEYS)})")
-    else:
-        merged = dict(ADAPTIVE_KEYS)
-        for k, v in ad.items():
-            if k not in ADAPTIVE_KEYS:
-                problems.append(f"master.adaptive.{k}: unknown key (allowed: {', '.join(ADAPTIVE_KEYS)})")
-            else:
-                val = _number(problems, f"master.adaptive.{k}", v, positive=True)
-                if val is not None:
-                    merged[k] = val
-        kw["adaptive"] = merged
+        return
+    merged = dict(ADAPTIVE_KEYS)
+    for k, v in ad.items():
+        if k not in ADAPTIVE_KEYS:
+            problems.append(f"master.adaptive.{k}: unknown key (allowed: {', '.join(ADAPTIVE_KEYS)})")
+        else:
+            val = _number(problems, f"master.adaptive.{k}", v, positive=True)
+            if val is not None:
+                merged[k] = val
+    kw["adaptive"] = merged
+
+
+def _output_and_regress(out: dict, reg: dict, problems: list, kw: dict) -> None:
     if "variables" in out:
         variables = out["variables"]
         if (
@@ -392,6 +396,9 @@ def from_dict(data: dict, path: Path) -> Scenario:
                 for k, v in th.items()
                 if _number(problems, f"regress.thresholds.{k}", v, positive=True) is not None
             }
+
+
+def _parameters(data: dict, problems: list) -> dict:
     params = data.get("parameters", {})
     if not isinstance(params, dict):
         problems.append(f"parameters = {params!r}: must be a table of component tables")
@@ -407,9 +414,26 @@ def from_dict(data: dict, path: Path) -> Scenario:
             elif isinstance(v, float) and not math.isfinite(v):
                 problems.append(f"parameters.{comp}.{k} = {v!r}: must be finite")
         clean[comp] = dict(values)
-    kw["parameters"] = clean
+    return clean
+
+
+def from_dict(data: dict, path: Path) -> Scenario:
+    """Validate a parsed scenario table (``path`` resolves the system file and names the file in errors)."""
+    path = Path(path)
+    problems: list[str] = []
+    _unknown_keys(data, problems)
+    identity = _identity(data, path, problems)
+    tables = {}
+    for name in ("experiment", "master", "output", "regress"):
+        t = data.get(name, {})
+        tables[name] = t if isinstance(t, dict) else {}
+    kw: dict = {}
+    _times(tables, problems, kw)
+    _master(tables["master"], problems, kw)
+    _output_and_regress(tables["output"], tables["regress"], problems, kw)
+    kw["parameters"] = _parameters(data, problems)
     try:  # the scenario as a whole (timing, compatible options): checked by Scenario itself
-        sc = Scenario(path=path, name=name, description=description, system=system_path, **kw)
+        sc = Scenario(path=path, **identity, **kw)
     except ScenarioError as exc:
         problems += exc.problems
     if problems:
