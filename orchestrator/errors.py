@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+#: exit statuses of the command line: the simulation failed (results so far written and marked), bad input
+#: (scenario, file or option), interrupted by SIGINT (other signals: 128 + their number)
+EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
+
 
 class ScenarioError(ValueError):
     """A scenario, sweep or system file is invalid. ``problems`` lists every problem found in the file."""

@@ -125,7 +125,7 @@ FLOORS = {
             for m in ("inprocess", "baseline", "docs", "ssp_export", "sweep_file", "tasks")
         ),
     ],
-    "cli": ["orchestrator/cli.py"],
+    "cli": ["orchestrator/cli.py", "orchestrator/commands.py", "orchestrator/commands_cluster.py"],
 }
 ORDER = list(FLOORS)
 
