@@ -25,7 +25,8 @@ import numpy as np
 from .algorithms import ALGORITHMS
 from .errors import CosimError, ScenarioError
 from .fmi import FmuSlave, check_archive
-from .master import EXTRAPOLATION, Recorder, SlaveIO
+from .master import EXTRAPOLATION, SlaveIO
+from .recorder import Recorder
 from .runfolder import STOP, write_json
 from .scenario import Scenario
 from .system import SystemDescription, check_against_fmus, read_system

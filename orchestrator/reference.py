@@ -355,7 +355,7 @@ def _solve_ivp(loop: ClosedLoop, scenario: Scenario, X0, t_eval, tolerances: Tol
 
 def write_csv(path: Path, signals: dict, names) -> None:
     """A results CSV like the recorder's (the same writer)."""
-    from .master import csv_header, csv_rows
+    from .recorder import csv_header, csv_rows
 
     cols = [signals["time"]] + [signals[n] for n in names]
     with open(path, "w") as f:

@@ -115,7 +115,7 @@ FLOORS = {
     "engine": [
         "orchestrator/__init__.py",
         *(f"orchestrator/{m}.py" for m in ("errors", "runfolder", "fmi", "system", "scenario", "master")),
-        *(f"orchestrator/{m}.py" for m in ("adaptive", "algorithms", "engine")),
+        *(f"orchestrator/{m}.py" for m in ("adaptive", "algorithms", "engine", "archive", "recorder")),
     ],
     "studies": [
         *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),

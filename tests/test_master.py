@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pneucosim.orchestrator.errors import CosimError
-from pneucosim.orchestrator.master import GaussSeidel, Jacobi, Recorder, SlaveIO, stepping_loop
+from pneucosim.orchestrator.master import GaussSeidel, Jacobi, SlaveIO, stepping_loop
+from pneucosim.orchestrator.recorder import Recorder
 
 
 class MockSlave:
