@@ -116,6 +116,7 @@ FLOORS = {
         "orchestrator/__init__.py",
         *(f"orchestrator/{m}.py" for m in ("errors", "runfolder", "fmi", "system", "scenario", "master")),
         *(f"orchestrator/{m}.py" for m in ("adaptive", "algorithms", "engine", "archive", "recorder")),
+        "orchestrator/scenario_file.py",
     ],
     "studies": [
         *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),

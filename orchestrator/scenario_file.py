@@ -1,0 +1,199 @@
+"""A scenario file's tables read and checked, section by section (``from_dict``); ``scenario.load`` reads the
+file. Every problem of the file is collected, then the scenario as a whole checks itself (timing, the
+algorithm's compatibility rules)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from .errors import ScenarioError
+from .scenario import (
+    ADAPTIVE_KEYS,
+    ALGORITHMS,
+    EXCHANGES,
+    EXTRAPOLATIONS,
+    INITIAL_EXCHANGE,
+    TIME_GRIDS,
+    Scenario,
+    _allowed_keys,
+    _number,
+)
+
+
+def _unknown_keys(data: dict, problems: list) -> None:
+    for section, allowed in _allowed_keys().items():
+        table = data if section == "" else data.get(section, {})
+        if not isinstance(table, dict):
+            problems.append(f"[{section}] = {table!r}: must be a table")
+            continue
+        for key in table:
+            if key not in allowed:
+                where = key if section == "" else f"{section}.{key}"
+                problems.append(f"{where}: unknown key (allowed: {', '.join(sorted(allowed))})")
+
+
+def _identity(data: dict, path: Path, problems: list) -> dict:
+    """``name``, ``description`` and the ``system`` file (resolved)."""
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name or any(c in name for c in "/\\\0"):
+        problems.append(f"name = {name!r}: must be a non-empty string without path separators")
+        name = path.stem
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        problems.append(f"description = {description!r}: must be a string")
+        description = ""
+    system = data.get("system")
+    if not isinstance(system, str) or not system:
+        problems.append(f"system = {system!r}: must name an SSD file (relative to {path.parent})")
+        system_path = path
+    else:
+        system_path = (path.parent / system).resolve()
+        if not system_path.is_file():
+            problems.append(f"system = {system!r}: no such file {system_path}")
+    return {"name": name, "description": description, "system": system_path}
+
+
+def _times(tables: dict, problems: list, kw: dict) -> None:
+    """The numbers of ``[experiment]``, ``[master]`` and ``[output]``."""
+    for section, key, target, opts in (
+        ("experiment", "start_time", "start_time", {}),
+        ("experiment", "stop_time", "stop_time", {"positive": True}),
+        ("master", "step", "step", {"positive": True}),
+        ("master", "step_timeout", "step_timeout", {"nonneg": True}),
+        ("output", "interval", "output_interval", {"positive": True}),
+    ):
+        if key in tables[section]:
+            v = _number(problems, f"{section}.{key}", tables[section][key], **opts)
+            if v is not None:
+                kw[target] = v
+
+
+def _master(master: dict, problems: list, kw: dict) -> None:
+    """The master's choices, per-input extrapolation, rates and the adaptive step's options."""
+    for key, allowed in (
+        ("algorithm", ALGORITHMS),
+        ("initial_exchange", INITIAL_EXCHANGE),
+        ("exchange", EXCHANGES),
+        ("time", TIME_GRIDS),
+        ("extrapolation", EXTRAPOLATIONS),
+    ):
+        if key in master:
+            v = master[key]
+            if not isinstance(v, str) or v not in allowed:
+                problems.append(f"master.{key} = {v!r}: must be one of {', '.join(allowed)}")
+            else:
+                kw["time_grid" if key == "time" else key] = v
+    ext = master.get("extrapolate", {})
+    if not isinstance(ext, dict):
+        problems.append(f'master.extrapolate = {ext!r}: must be a table of "component.input" = extrapolation')
+    else:
+        for k, v in ext.items():
+            if k.count(".") != 1 or not isinstance(v, str) or v not in EXTRAPOLATIONS:
+                problems.append(
+                    f'master.extrapolate.{k} = {v!r}: key "component.input", value one of '
+                    f"{', '.join(EXTRAPOLATIONS)}"
+                )
+        kw["extrapolate"] = dict(ext)
+    rates = master.get("rates", {})
+    if not isinstance(rates, dict):
+        problems.append(
+            f"master.rates = {rates!r}: must be a table of component = integer multiple of master.step"
+        )
+    else:
+        kw["rates"] = dict(rates)  # each rate is checked with the timing (Scenario.problems)
+    ad = master.get("adaptive", {})
+    if not isinstance(ad, dict):
+        problems.append(f"master.adaptive = {ad!r}: must be a table ({', '.join(ADAPTIVE_KEYS)})")
+        return
+    merged = dict(ADAPTIVE_KEYS)
+    for k, v in ad.items():
+        if k not in ADAPTIVE_KEYS:
+            problems.append(f"master.adaptive.{k}: unknown key (allowed: {', '.join(ADAPTIVE_KEYS)})")
+        else:
+            val = _number(problems, f"master.adaptive.{k}", v, positive=True)
+            if val is not None:
+                merged[k] = val
+    kw["adaptive"] = merged
+
+
+def _output_and_regress(out: dict, reg: dict, problems: list, kw: dict) -> None:
+    if "variables" in out:
+        variables = out["variables"]
+        if (
+            not isinstance(variables, list)
+            or not variables
+            or not all(isinstance(v, str) and v.count(".") == 1 for v in variables)
+        ):
+            problems.append(
+                f'output.variables = {variables!r}: must be a non-empty list of "component.variable"'
+            )
+        else:
+            kw["record"] = tuple(dict.fromkeys(variables))
+    if "steps" in reg:
+        steps = reg["steps"]
+        if not isinstance(steps, list) or len(steps) < 2:
+            problems.append(f"regress.steps = {steps!r}: must be a list of at least two step sizes [s]")
+        else:
+            vals = [_number(problems, "regress.steps[]", s, positive=True) for s in steps]
+            if all(v is not None for v in vals):
+                kw["regress_steps"] = tuple(vals)
+    if "horizon" in reg:
+        v = _number(problems, "regress.horizon", reg["horizon"], positive=True)
+        if v is not None:
+            kw["regress_horizon"] = v
+    if "thresholds" in reg:
+        th = reg["thresholds"]
+        if not isinstance(th, dict):
+            problems.append(
+                f'regress.thresholds = {th!r}: must be a table of "component.variable" = max error'
+            )
+        else:
+            kw["thresholds"] = {
+                k: v
+                for k, v in th.items()
+                if _number(problems, f"regress.thresholds.{k}", v, positive=True) is not None
+            }
+
+
+def _parameters(data: dict, problems: list) -> dict:
+    params = data.get("parameters", {})
+    if not isinstance(params, dict):
+        problems.append(f"parameters = {params!r}: must be a table of component tables")
+        params = {}
+    clean = {}
+    for comp, values in params.items():
+        if not isinstance(values, dict):
+            problems.append(f"parameters.{comp} = {values!r}: must be a table of parameter = value")
+            continue
+        for k, v in values.items():
+            if isinstance(v, (dict, list)) or v is None:
+                problems.append(f"parameters.{comp}.{k} = {v!r}: must be a number, string or boolean")
+            elif isinstance(v, float) and not math.isfinite(v):
+                problems.append(f"parameters.{comp}.{k} = {v!r}: must be finite")
+        clean[comp] = dict(values)
+    return clean
+
+
+def from_dict(data: dict, path: Path) -> Scenario:
+    """Validate a parsed scenario table (``path`` resolves the system file and names the file in errors)."""
+    path = Path(path)
+    problems: list[str] = []
+    _unknown_keys(data, problems)
+    identity = _identity(data, path, problems)
+    tables = {}
+    for name in ("experiment", "master", "output", "regress"):
+        t = data.get(name, {})
+        tables[name] = t if isinstance(t, dict) else {}
+    kw: dict = {}
+    _times(tables, problems, kw)
+    _master(tables["master"], problems, kw)
+    _output_and_regress(tables["output"], tables["regress"], problems, kw)
+    kw["parameters"] = _parameters(data, problems)
+    try:  # the scenario as a whole (timing, compatible options): checked by Scenario itself
+        sc = Scenario(path=path, **identity, **kw)
+    except ScenarioError as exc:
+        problems += exc.problems
+    if problems:
+        raise ScenarioError(path, problems)
+    return sc
