@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import engine, models
+from . import domain, engine, models
 from .engine import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
 from .scenario import Scenario
 from .system import SystemDescription
@@ -28,7 +28,7 @@ def prepare_fmus(system: SystemDescription) -> list:
     return []
 
 
-class PneucosimDomain(engine.Domain):
+class PneucosimDomain(domain.Domain):
     """What pneucosim knows of its four FMUs; other components are checked as the engine checks any."""
 
     def prepare(self, system):
@@ -82,7 +82,7 @@ DOMAIN = PneucosimDomain()
 
 
 def versions() -> dict:
-    return engine.versions(DOMAIN)
+    return domain.versions(DOMAIN)
 
 
 def load_system(scenario: Scenario, *, build: bool = True):

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import platform
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .algorithms import ALGORITHMS
+from .domain import GENERIC, Domain, versions
 from .errors import CosimError, ScenarioError
 from .fmi import FmuSlave, check_archive
 from .master import EXTRAPOLATION, SlaveIO
@@ -30,60 +30,6 @@ from .recorder import Recorder
 from .runfolder import STOP, write_json
 from .scenario import Scenario
 from .system import SystemDescription, check_against_fmus, read_system
-
-#: a model description's variable types -> the Python type a parameter value must have
-_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str, "Enumeration": int}
-
-
-class Domain:
-    """What the engine is told about the models it runs. This one knows nothing: parameters are checked
-    against the model description's types, nothing is built, no event beyond the fault is named."""
-
-    def prepare(self, system: SystemDescription) -> None:
-        """Make the system's FMUs ready (build them) before they are read."""
-
-    def parameters(self, model: str, bound: dict, overrides: dict) -> dict:
-        """The effective parameters of a component: its SSD bindings, then the scenario's overrides."""
-        return {**bound, **overrides}
-
-    def coerce(self, model: str, variables: dict, values: dict, where: str) -> tuple[dict, list[str]]:
-        """``values`` converted to the parameters' types, and the problems found."""
-        out, problems = {}, []
-        for k, v in values.items():
-            kind = _TYPES.get(variables[k].type, float)
-            if kind is float and isinstance(v, (int, float)) and not isinstance(v, bool):
-                out[k] = float(v)
-            elif kind is int and isinstance(v, int) and not isinstance(v, bool):
-                out[k] = v
-            elif isinstance(v, kind):
-                out[k] = v
-            else:
-                problems.append(f"{where}.{k} = {v!r}: must be {variables[k].type}")
-        return out, problems
-
-    def events(self, signals: dict) -> list[dict]:
-        """Events read from a run's recorded outputs (the fault is the engine's own)."""
-        return []
-
-    def versions(self) -> dict:
-        return {}
-
-
-GENERIC = Domain()
-
-
-def versions(domain: Domain = GENERIC) -> dict:
-    import fmpy
-
-    out = {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "fmpy": fmpy.__version__,
-        "machine": platform.machine(),
-        "system": platform.system(),
-    }
-    out.update(domain.versions())
-    return out
 
 
 def fault_event(exc: CosimError | None, error: str | None) -> dict | None:

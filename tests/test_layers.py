@@ -117,6 +117,7 @@ FLOORS = {
         *(f"orchestrator/{m}.py" for m in ("errors", "runfolder", "fmi", "system", "scenario", "master")),
         *(f"orchestrator/{m}.py" for m in ("adaptive", "algorithms", "engine", "archive", "recorder")),
         "orchestrator/scenario_file.py",
+        "orchestrator/domain.py",
     ],
     "studies": [
         *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),

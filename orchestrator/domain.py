@@ -1,0 +1,65 @@
+"""What the engine is told about the models it runs (``Domain``): their parameters' defaults and types,
+FMUs to prepare before a run, events read from recorded outputs, versions for ``metadata.json``. The
+default, ``GENERIC``, knows nothing; ``cosim.PneucosimDomain`` is pneucosim's."""
+
+from __future__ import annotations
+
+import platform
+
+import numpy as np
+
+from .system import SystemDescription
+
+#: a model description's variable types -> the Python type a parameter value must have
+_TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str, "Enumeration": int}
+
+
+class Domain:
+    """What the engine is told about the models it runs. This one knows nothing: parameters are checked
+    against the model description's types, nothing is built, no event beyond the fault is named."""
+
+    def prepare(self, system: SystemDescription) -> None:
+        """Make the system's FMUs ready (build them) before they are read."""
+
+    def parameters(self, model: str, bound: dict, overrides: dict) -> dict:
+        """The effective parameters of a component: its SSD bindings, then the scenario's overrides."""
+        return {**bound, **overrides}
+
+    def coerce(self, model: str, variables: dict, values: dict, where: str) -> tuple[dict, list[str]]:
+        """``values`` converted to the parameters' types, and the problems found."""
+        out, problems = {}, []
+        for k, v in values.items():
+            kind = _TYPES.get(variables[k].type, float)
+            if kind is float and isinstance(v, (int, float)) and not isinstance(v, bool):
+                out[k] = float(v)
+            elif kind is int and isinstance(v, int) and not isinstance(v, bool):
+                out[k] = v
+            elif isinstance(v, kind):
+                out[k] = v
+            else:
+                problems.append(f"{where}.{k} = {v!r}: must be {variables[k].type}")
+        return out, problems
+
+    def events(self, signals: dict) -> list[dict]:
+        """Events read from a run's recorded outputs (the fault is the engine's own)."""
+        return []
+
+    def versions(self) -> dict:
+        return {}
+
+
+GENERIC = Domain()
+
+
+def versions(domain: Domain = GENERIC) -> dict:
+    import fmpy
+
+    out = {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "fmpy": fmpy.__version__,
+        "machine": platform.machine(),
+        "system": platform.system(),
+    }
+    out.update(domain.versions())
+    return out
