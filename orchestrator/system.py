@@ -79,16 +79,8 @@ def _resolve(ssd_path: Path, source: str) -> Path:
     return (ssd_path.parent / unquote(source)).resolve()
 
 
-def read_system(path) -> SystemDescription:
-    """Read and structurally check an SSD file (plain ``.ssd`` or inside an ``.ssp`` archive).
-
-    Raises
-    ------
-    ScenarioError
-        With every problem found: unreadable or schema-invalid XML, nested systems, components that are not
-        FMUs, connections to unknown components or undeclared connectors, inputs driven twice.
-    """
-    path = Path(path)
+def _parse(path: Path):
+    """``(file bytes, fmpy's schema-validated SSD)`` of a plain ``.ssd`` or an ``.ssp`` archive."""
     try:
         data = path.read_bytes()
     except OSError as exc:
@@ -101,13 +93,36 @@ def read_system(path) -> SystemDescription:
             zf.writestr("SystemStructure.ssd", data)
         buffer.seek(0)
     try:
-        ssd = read_ssd(buffer, validate=True)
+        return data, read_ssd(buffer, validate=True)
     except KeyError as exc:
         raise ScenarioError(path, ["the archive holds no SystemStructure.ssd"]) from exc
     except Exception as exc:  # lxml syntax errors and fmpy's schema failures are plain exceptions
         raise ScenarioError(path, [f"not a valid SSP 1.0 system description: {exc}"]) from exc
-    problems = []
-    system = ssd.system
+
+
+def _bindings(element, problems: list) -> dict:
+    """A component's inline parameter bindings, prefix removed and values typed."""
+    params = {}
+    for binding in element.parameterBindings:
+        if binding.source is not None:
+            problems.append(f"component {element.name!r}: parameter binding from a file is not supported")
+        for pset in binding.parameterValues:
+            for p in pset.parameters:
+                name = (
+                    p.name[len(binding.prefix) :]
+                    if binding.prefix and p.name.startswith(binding.prefix)
+                    else p.name
+                )
+                try:
+                    params[name] = _value(p.type, p.value)
+                except (TypeError, ValueError):
+                    problems.append(
+                        f"component {element.name!r}: parameter {p.name} = {p.value!r} is not a valid {p.type}"
+                    )
+    return params
+
+
+def _components(path: Path, system, problems: list) -> list:
     components = []
     for element in system.elements:
         if isinstance(element, System):
@@ -121,38 +136,19 @@ def read_system(path) -> SystemDescription:
         if not element.source:
             problems.append(f"component {element.name!r}: no source")
             continue
-        params = {}
-        for binding in element.parameterBindings:
-            if binding.source is not None:
-                problems.append(f"component {element.name!r}: parameter binding from a file is not supported")
-            for pset in binding.parameterValues:
-                for p in pset.parameters:
-                    name = (
-                        p.name[len(binding.prefix) :]
-                        if binding.prefix and p.name.startswith(binding.prefix)
-                        else p.name
-                    )
-                    try:
-                        params[name] = _value(p.type, p.value)
-                    except (TypeError, ValueError):
-                        problems.append(
-                            f"component {element.name!r}: parameter {p.name} = {p.value!r} is not a "
-                            f"valid {p.type}"
-                        )
+        params = _bindings(element, problems)
+        connectors = tuple((c.name, c.kind) for c in element.connectors)
         components.append(
-            Component(
-                element.name,
-                _resolve(path, element.source),
-                element.source,
-                params,
-                tuple((c.name, c.kind) for c in element.connectors),
-            )
+            Component(element.name, _resolve(path, element.source), element.source, params, connectors)
         )
     names = [c.name for c in components]
     for dup in sorted({n for n in names if names.count(n) > 1}):
         problems.append(f"component name {dup!r} is used more than once")
-    connections = []
-    driven = {}
+    return components
+
+
+def _connections(system, names: list, problems: list) -> list:
+    connections, driven = [], {}
     for c in system.connections:
         conn = Connection(c.startElement or "", c.startConnector, c.endElement or "", c.endConnector)
         ok = True
@@ -172,8 +168,11 @@ def read_system(path) -> SystemDescription:
                 )
             driven[key] = conn
             connections.append(conn)
-    if problems:
-        raise ScenarioError(path, problems)
+    return connections
+
+
+def _default_experiment(data: bytes):
+    """``(start, stop)`` of a plain SSD's ``DefaultExperiment`` (None where not given)."""
     start = stop = None
     try:
         root = ET.parse(io.BytesIO(data)).getroot() if not zipfile.is_zipfile(io.BytesIO(data)) else None
@@ -184,7 +183,27 @@ def read_system(path) -> SystemDescription:
         if exp is not None:
             start = float(exp.get("startTime")) if exp.get("startTime") else None
             stop = float(exp.get("stopTime")) if exp.get("stopTime") else None
-    return SystemDescription(path, system.name, tuple(components), tuple(connections), start, stop)
+    return start, stop
+
+
+def read_system(path) -> SystemDescription:
+    """Read and structurally check an SSD file (plain ``.ssd`` or inside an ``.ssp`` archive).
+
+    Raises
+    ------
+    ScenarioError
+        With every problem found: unreadable or schema-invalid XML, nested systems, components that are not
+        FMUs, connections to unknown components or undeclared connectors, inputs driven twice.
+    """
+    path = Path(path)
+    data, ssd = _parse(path)
+    problems = []
+    components = _components(path, ssd.system, problems)
+    connections = _connections(ssd.system, [c.name for c in components], problems)
+    if problems:
+        raise ScenarioError(path, problems)
+    start, stop = _default_experiment(data)
+    return SystemDescription(path, ssd.system.name, tuple(components), tuple(connections), start, stop)
 
 
 def check_against_fmus(system: SystemDescription, model_descriptions: dict) -> None:
