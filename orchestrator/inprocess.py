@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import controller as ctl
 from ..fmus import plant, valve
-from .reference import build
+from .closed_loop import build
 from .scenario import Scenario
 
 

@@ -124,7 +124,7 @@ FLOORS = {
         *(f"orchestrator/{m}.py" for m in ("report", "sweep", "tune", "tune_search", "agreement")),
         *(
             f"orchestrator/{m}.py"
-            for m in ("inprocess", "baseline", "docs", "ssp_export", "sweep_file", "tasks")
+            for m in ("inprocess", "baseline", "docs", "ssp_export", "sweep_file", "tasks", "closed_loop")
         ),
     ],
     "cli": ["orchestrator/cli.py", "orchestrator/commands.py", "orchestrator/commands_cluster.py"],
