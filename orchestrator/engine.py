@@ -23,13 +23,14 @@ import numpy as np
 
 from .algorithms import ALGORITHMS
 from .domain import GENERIC, Domain, versions
-from .errors import CosimError, ScenarioError
-from .fmi import FmuSlave, check_archive
+from .errors import CosimError
+from .fmi import FmuSlave
+from .loading import load_system
 from .master import EXTRAPOLATION, SlaveIO
 from .recorder import Recorder
 from .runfolder import STOP, write_json
 from .scenario import Scenario
-from .system import SystemDescription, check_against_fmus, read_system
+from .system import SystemDescription
 
 
 def fault_event(exc: CosimError | None, error: str | None) -> dict | None:
@@ -62,70 +63,6 @@ class RunResult:
     complete: bool = True
     error: str | None = None
     events: list = field(default_factory=list)
-
-
-def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = True):
-    """Read the scenario's system, let the domain prepare its FMUs (``build``), check everything against
-    the FMUs. Returns ``(system, model_descriptions, parameters)`` with the effective parameters per
-    component."""
-    system = read_system(scenario.system)
-    if build:
-        domain.prepare(system)
-    problems = []
-    mds = {}
-    for c in system.components:
-        try:
-            mds[c.name] = check_archive(c.source)
-        except Exception as exc:
-            problems.append(f"component {c.name}: {exc}")
-    if problems:
-        raise ScenarioError(system.path, problems)
-    check_against_fmus(system, mds)
-    names = [c.name for c in system.components]
-    params = {}
-    for comp in scenario.parameters:
-        if comp not in names:
-            problems.append(
-                f"parameters.{comp}: no component {comp!r} in {system.path.name} (components: "
-                f"{', '.join(names)})"
-            )
-    for c in system.components:
-        model = mds[c.name].modelName
-        values = domain.parameters(model, c.parameters, scenario.parameters.get(c.name, {}))
-        variables = {v.name: v for v in mds[c.name].modelVariables}
-        for k in values:
-            v = variables.get(k)
-            if v is None or v.causality != "parameter":
-                allowed = ", ".join(n for n, x in variables.items() if x.causality == "parameter")
-                problems.append(
-                    f"parameters.{c.name}.{k}: {model} has no parameter {k!r} (parameters: {allowed})"
-                )
-        values = {k: v for k, v in values.items() if k in variables and variables[k].causality == "parameter"}
-        coerced, found = domain.coerce(model, variables, values, f"parameters.{c.name}")
-        problems += found
-        params[c.name] = coerced
-    for comp in scenario.rates:
-        if comp not in names:
-            problems.append(f"master.rates.{comp}: no component {comp!r} (components: {', '.join(names)})")
-    driven = {(k.dst, k.dst_var) for k in system.connections}
-    for var in scenario.extrapolate:
-        if tuple(var.split(".", 1)) not in driven:
-            problems.append(
-                f"master.extrapolate.{var}: not a connected input (inputs: "
-                f"{', '.join(sorted(f'{a}.{b}' for a, b in driven))})"
-            )
-    for var in scenario.record:
-        comp, name = var.split(".", 1)
-        if comp not in mds:
-            problems.append(f"output.variables: {var!r} names no component (components: {', '.join(names)})")
-            continue
-        v = next((x for x in mds[comp].modelVariables if x.name == name), None)
-        if v is None or v.causality != "output" or v.type != "Real":
-            allowed = ", ".join(x.name for x in mds[comp].modelVariables if x.causality == "output")
-            problems.append(f"output.variables: {var!r} is not a Real output of {comp} (outputs: {allowed})")
-    if problems:
-        raise ScenarioError(scenario.path, problems)
-    return system, mds, params
 
 
 class Cosimulation:
@@ -294,8 +231,8 @@ def simulate(
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         # marked as running until the end rewrites it: after a kill -9 the folder says it is incomplete
-        running = {"command": "run", "complete": False, "status": "running", "pid": os.getpid()}
-        write_json(out_dir / "metadata.json", {"run": running})
+        write_json(out_dir / "metadata.json", {"run": {"command": "run", "complete": False, "status": "running",
+                                                       "pid": os.getpid()}})  # fmt: skip
     meta = _metadata(scenario, system, mds, params, domain)
     # a signal stops any run at its next communication point, whoever called it (runfolder.STOP)
     stop = _either(stop, STOP)
@@ -305,13 +242,7 @@ def simulate(
     try:
         cosim = Cosimulation(scenario, system, params, scenario.record)
         algorithm, every, n_rows = make_algorithm(scenario, cosim)
-        recorder = Recorder(
-            out_dir / "results.csv" if out_dir else None,
-            list(scenario.record),
-            [cosim.slots[tuple(v.split(".", 1))] for v in scenario.record],
-            every,
-            n_rows,
-        )
+        recorder = _recorder(scenario, cosim, out_dir, every, n_rows)
         if hook is not None:
             hook(algorithm)
         cosim.initialize(algorithm)
@@ -338,6 +269,19 @@ def simulate(
             recorder.close()
         if cosim is not None:
             cosim.close()
+    return _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, steps_done,
+                   failure, abort)  # fmt: skip
+
+
+def _recorder(scenario: Scenario, cosim: Cosimulation, out_dir, every: int, n_rows: int) -> Recorder:
+    slots = [cosim.slots[tuple(v.split(".", 1))] for v in scenario.record]
+    return Recorder(out_dir / "results.csv" if out_dir else None, list(scenario.record), slots, every, n_rows)
+
+
+def _finish(
+    scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, steps_done, failure, abort
+):
+    """The run's metadata and events written, the result returned (or the signal raised on)."""
     interrupted = abort is not None or (not complete and stop is not None and stop())
     meta["run"] = {
         "command": "run",

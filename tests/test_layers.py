@@ -118,6 +118,7 @@ FLOORS = {
         *(f"orchestrator/{m}.py" for m in ("adaptive", "algorithms", "engine", "archive", "recorder")),
         "orchestrator/scenario_file.py",
         "orchestrator/domain.py",
+        "orchestrator/loading.py",
     ],
     "studies": [
         *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),

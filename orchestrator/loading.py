@@ -1,0 +1,88 @@
+"""A scenario's system loaded and checked before anything is instantiated: the SSD read, every FMU archive
+checked and its model description read, the connections against the FMUs, the effective parameters (the
+domain's defaults, the SSD's bindings, the scenario's overrides) typed, and every name the master and the
+recorder use. Every problem is listed at once (``ScenarioError``)."""
+
+from __future__ import annotations
+
+from .archive import check_archive
+from .domain import GENERIC, Domain
+from .errors import ScenarioError
+from .scenario import Scenario
+from .system import check_against_fmus, read_system
+
+
+def _parameters(scenario: Scenario, system, mds: dict, domain: Domain, problems: list) -> dict:
+    """Per component: the effective parameters (the domain's), each a parameter of its FMU, typed."""
+    names = [c.name for c in system.components]
+    for comp in scenario.parameters:
+        if comp not in names:
+            problems.append(
+                f"parameters.{comp}: no component {comp!r} in {system.path.name} (components: "
+                f"{', '.join(names)})"
+            )
+    params = {}
+    for c in system.components:
+        model = mds[c.name].modelName
+        values = domain.parameters(model, c.parameters, scenario.parameters.get(c.name, {}))
+        variables = {v.name: v for v in mds[c.name].modelVariables}
+        for k in values:
+            v = variables.get(k)
+            if v is None or v.causality != "parameter":
+                allowed = ", ".join(n for n, x in variables.items() if x.causality == "parameter")
+                problems.append(
+                    f"parameters.{c.name}.{k}: {model} has no parameter {k!r} (parameters: {allowed})"
+                )
+        values = {k: v for k, v in values.items() if k in variables and variables[k].causality == "parameter"}
+        coerced, found = domain.coerce(model, variables, values, f"parameters.{c.name}")
+        problems += found
+        params[c.name] = coerced
+    return params
+
+
+def _references(scenario: Scenario, system, mds: dict, problems: list) -> None:
+    """The master's and the recorder's names: rates of components, extrapolated inputs, recorded outputs."""
+    names = [c.name for c in system.components]
+    for comp in scenario.rates:
+        if comp not in names:
+            problems.append(f"master.rates.{comp}: no component {comp!r} (components: {', '.join(names)})")
+    driven = {(k.dst, k.dst_var) for k in system.connections}
+    for var in scenario.extrapolate:
+        if tuple(var.split(".", 1)) not in driven:
+            problems.append(
+                f"master.extrapolate.{var}: not a connected input (inputs: "
+                f"{', '.join(sorted(f'{a}.{b}' for a, b in driven))})"
+            )
+    for var in scenario.record:
+        comp, name = var.split(".", 1)
+        if comp not in mds:
+            problems.append(f"output.variables: {var!r} names no component (components: {', '.join(names)})")
+            continue
+        v = next((x for x in mds[comp].modelVariables if x.name == name), None)
+        if v is None or v.causality != "output" or v.type != "Real":
+            allowed = ", ".join(x.name for x in mds[comp].modelVariables if x.causality == "output")
+            problems.append(f"output.variables: {var!r} is not a Real output of {comp} (outputs: {allowed})")
+
+
+def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = True):
+    """Read the scenario's system, let the domain prepare its FMUs (``build``), check everything against
+    the FMUs. Returns ``(system, model_descriptions, parameters)`` with the effective parameters per
+    component."""
+    system = read_system(scenario.system)
+    if build:
+        domain.prepare(system)
+    problems = []
+    mds = {}
+    for c in system.components:
+        try:
+            mds[c.name] = check_archive(c.source)
+        except Exception as exc:
+            problems.append(f"component {c.name}: {exc}")
+    if problems:
+        raise ScenarioError(system.path, problems)
+    check_against_fmus(system, mds)
+    params = _parameters(scenario, system, mds, domain, problems)
+    _references(scenario, system, mds, problems)
+    if problems:
+        raise ScenarioError(scenario.path, problems)
+    return system, mds, params
