@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from pneucosim.orchestrator import cosim, inprocess, scenario  # noqa: E402
-from pneucosim.orchestrator.system import write_ssd  # noqa: E402
+from pneucosim.orchestrator.ssd_write import write_ssd  # noqa: E402
 
 from benchmarks import null_fmus  # noqa: E402
 from benchmarks.common import machine, median_time, write  # noqa: E402

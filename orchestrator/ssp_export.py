@@ -22,7 +22,7 @@ from pathlib import Path
 
 from .cosim import load_system
 from .scenario import Scenario
-from .system import write_ssd
+from .ssd_write import write_ssd
 
 
 def _bindings(params: dict, mds: dict) -> tuple[dict, list[str]]:

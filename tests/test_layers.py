@@ -119,6 +119,7 @@ FLOORS = {
         "orchestrator/scenario_file.py",
         "orchestrator/domain.py",
         "orchestrator/loading.py",
+        "orchestrator/ssd_write.py",
     ],
     "studies": [
         *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),
