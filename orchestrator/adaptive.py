@@ -108,87 +108,95 @@ class AdaptiveJacobi(Algorithm):
             io.u += W[:, 2] * H2[src]
             io.slave.set_real(io.in_vr, io.n_in, io.u, io.u_ptr)
 
+    def _step_size(self, t_ns: int, next_out: int, accepted: int) -> int:
+        """The next attempt's step [ns]: the schedule's, or the controller's, landing on the next output
+        point without a sliver of a step before it."""
+        if self.schedule is not None:
+            return self.schedule[accepted]
+        left = min(next_out, self.stop_ns) - t_ns
+        h_ns = min(self.h_ns, left)
+        if 0 < left - h_ns < h_ns // 2:  # never more than the controller asked for
+            h_ns = (left + 1) // 2
+        return h_ns
+
+    def _attempt(self, t_ns: int, h_ns: int, H1, H2, t_hist, avail: int, names):
+        """One attempt from ``t_ns``: every state saved, inputs extrapolated, all slaves stepped, outputs
+        read and compared with their extrapolation. ``(error estimate, t, h, Y at t_n, the saved states)``."""
+        Y = self.Y
+        t, h = t_ns / 1e9, (t_ns + h_ns) / 1e9 - t_ns / 1e9
+        nodes = (0.0, (t_hist[1] - t_ns) / 1e9, (t_hist[2] - t_ns) / 1e9)
+        states = [io.slave.get_state() for io in self.slaves]
+        Y_n = Y.copy()
+        self._push(H1, H2, nodes, avail, 0.5 * h)
+        for io in self.slaves:
+            io.slave.do_step(t, h)
+        # predicted end values of every signal, and the inputs set to them before outputs are read
+        W = np.array([_weights(min(self.order, avail), nodes, h)]).ravel()
+        predicted = W[0] * Y_n + W[1] * H1 + W[2] * H2
+        if self.order:
+            self._push(H1, H2, nodes, avail, h)
+        for io in self.slaves:
+            io.pull_outputs()
+        if names is not None and not np.isfinite(Y).all():
+            i = int(np.nonzero(~np.isfinite(Y))[0][0])
+            raise CosimError(names[i][0], "fmi2GetReal", t + h, f"non-finite output {names[i][1]}",
+                             code="non_finite_output", variable=names[i][1])  # fmt: skip
+        w, opts = self.watch, self.opts
+        scale = opts["atol"] + opts["rtol"] * np.maximum(np.abs(Y[w]), np.abs(Y_n[w]))
+        err = float(np.max(np.abs(Y[w] - predicted[w]) / scale)) if len(w) else 0.0
+        return err, t, h, Y_n, states
+
+    def _reject(self, states, Y_n, h_ns: int, err: float, forced: bool) -> None:
+        """Every FMU restored to ``t_n``; the next attempt smaller."""
+        for io, st in zip(self.slaves, states):
+            io.slave.set_state(st)
+        np.copyto(self.Y, Y_n)  # the restored states carry their inputs; the next attempt sets new ones
+        fac = 0.5 if forced else max(0.2, self.opts["safety"] * err ** (-1.0 / self.p))
+        self.h_ns = max(self.h_min_ns, int(h_ns * min(fac, 0.9)))
+
+    def _next_h(self, h_ns: int, err: float, err_prev: float) -> None:
+        """The PI controller (Gustafsson) after an accepted step."""
+        if err > 0:
+            fac = self.opts["safety"] * err ** (-0.7 / self.p) * err_prev ** (0.4 / self.p)
+        else:
+            fac = 2.0
+        self.h_ns = min(self.h_max_ns, max(self.h_min_ns, int(h_ns * min(2.0, max(0.2, fac)))))
+
     def run_to_end(self, interval: float, observers, *, stop=None, progress=None, names=None) -> int:
         """Step to the stop time (or a stop), observing at every output point; the output points observed
         after the first."""
-        Y, opts = self.Y, self.opts
+        Y = self.Y
         H1, H2 = Y.copy(), Y.copy()
         t_hist = [self.t0_ns, self.t0_ns, self.t0_ns]
-        avail = 0
         out_ns = max(1, round(interval * 1e9))
-        next_out = self.t0_ns + out_ns
-        t_ns = self.t0_ns
-        k_obs = 0
+        t_ns, next_out = self.t0_ns, self.t0_ns + out_ns
         for obs in observers:
             obs.observe(0, t_ns / 1e9, Y)
-        accepted, err_prev, attempt = 0, 1.0, 0
-        total = self.stop_ns - self.t0_ns
-        reported = 0
+        k_obs, avail, accepted, err_prev, attempt = 0, 0, 0, 1.0, 0
+        total, reported = self.stop_ns - self.t0_ns, 0
         while t_ns < self.stop_ns:
             if stop is not None and stop():
                 return k_obs
-            if self.schedule is not None:
-                h_ns = self.schedule[accepted]
-            else:
-                # land on the next output point without a sliver of a step before it
-                left = min(next_out, self.stop_ns) - t_ns
-                h_ns = min(self.h_ns, left)
-                if 0 < left - h_ns < h_ns // 2:  # never more than the controller asked for
-                    h_ns = (left + 1) // 2
-            t, h = t_ns / 1e9, (t_ns + h_ns) / 1e9 - t_ns / 1e9
-            nodes = (0.0, (t_hist[1] - t_ns) / 1e9, (t_hist[2] - t_ns) / 1e9)
-            states = [io.slave.get_state() for io in self.slaves]
-            Y_n = Y.copy()
-            self._push(H1, H2, nodes, avail, 0.5 * h)
-            for io in self.slaves:
-                io.slave.do_step(t, h)
-            # predicted end values of every signal, and the inputs set to them before outputs are read
-            W = np.array([_weights(min(self.order, avail), nodes, h)]).ravel()
-            predicted = W[0] * Y_n + W[1] * H1 + W[2] * H2
-            if self.order:
-                self._push(H1, H2, nodes, avail, h)
-            for io in self.slaves:
-                io.pull_outputs()
-            if names is not None and not np.isfinite(Y).all():
-                i = int(np.nonzero(~np.isfinite(Y))[0][0])
-                raise CosimError(
-                    names[i][0],
-                    "fmi2GetReal",
-                    t + h,
-                    f"non-finite output {names[i][1]}",
-                    code="non_finite_output",
-                    variable=names[i][1],
-                )
-            w = self.watch
-            scale = opts["atol"] + opts["rtol"] * np.maximum(np.abs(Y[w]), np.abs(Y_n[w]))
-            err = float(np.max(np.abs(Y[w] - predicted[w]) / scale)) if len(w) else 0.0
+            h_ns = self._step_size(t_ns, next_out, accepted)
+            err, t, h, Y_n, states = self._attempt(t_ns, h_ns, H1, H2, t_hist, avail, names)
             forced = self.reject_hook is not None and self.reject_hook(attempt, err)
             attempt += 1
             ok = self.schedule is not None or (not forced and (err <= 1.0 or h_ns <= self.h_min_ns))
             self.steps.append((t, h, err, ok, h_ns))
             if not ok:
-                for io, st in zip(self.slaves, states):
-                    io.slave.set_state(st)
-                np.copyto(Y, Y_n)  # the restored states carry their inputs; the next attempt sets new ones
-                fac = 0.5 if forced else max(0.2, opts["safety"] * err ** (-1.0 / self.p))
-                self.h_ns = max(self.h_min_ns, int(h_ns * min(fac, 0.9)))
-                for st, io in zip(states, self.slaves):
-                    io.slave.free_state(st)
-                continue
+                self._reject(states, Y_n, h_ns, err, forced)
             for st, io in zip(states, self.slaves):
                 io.slave.free_state(st)
+            if not ok:
+                continue
             accepted += 1
             np.copyto(H2, H1)
             np.copyto(H1, Y_n)
             t_hist = [t_ns + h_ns, t_hist[0], t_hist[1]]
             avail = min(avail + 1, 2)
             t_ns += h_ns
-            if err > 0:
-                fac = opts["safety"] * err ** (-0.7 / self.p) * err_prev ** (0.4 / self.p)
-            else:
-                fac = 2.0
+            self._next_h(h_ns, err, err_prev)
             err_prev = max(err, 1e-10)
-            self.h_ns = min(self.h_max_ns, max(self.h_min_ns, int(h_ns * min(2.0, max(0.2, fac)))))
             if t_ns == next_out or t_ns == self.stop_ns:
                 k_obs += 1
                 for obs in observers:
