@@ -12,6 +12,7 @@ import os
 import sys
 from pathlib import Path
 
+from .tasks import run_tasks, scenario_payload
 from .tune import FAILED, Tuning, evaluate, tomllib
 
 LOG = "evaluations.jsonl"
@@ -61,85 +62,94 @@ def _start(t: Tuning, base_values: dict):
     return x
 
 
-def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) -> dict:
-    """Tune; write the results into ``out_dir``; return the summary (``tuning.json``)."""
-    from scipy.optimize import differential_evolution
+class _Generations:
+    """Differential evolution's population evaluator: each generation's new candidates run as Dask tasks,
+    every finished one appended to the log at once, the others read back from it."""
 
-    from . import cosim, scenario
-    from .tasks import run_tasks, scenario_payload
+    def __init__(self, t: Tuning, ctx: str, p: dict, done: dict, out_dir: Path, **cluster):
+        self.t, self.ctx, self.p, self.done, self.out_dir, self.cluster = t, ctx, p, done, out_dir, cluster
+        self.history: list[dict] = []
+        self.best, self.generation, self.run_now, self.last_run = None, 0, 0, 0
 
-    out_dir = Path(out_dir)
-    p = scenario_payload(t.base)
-    ctx = context(t, p)
-    done = _read_log(out_dir / LOG, ctx)
-    _, mds, params = cosim.load_system(scenario.load(t.base))
-    base_values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
-    base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
-    history: list[dict] = []
-    pop = t.population()
-    state = {"best": None, "generation": 0, "run_now": 0}
-
-    def evaluate_all(_func, xs):
-        cases = [_case(t, ctx, x) for x in xs]
-        todo = list({c["case"]: c for c in cases if c["case"] not in done}.values())
-        state["run_now"] += len(todo)
+    def __call__(self, _func, xs) -> list[float]:
+        cases = [_case(self.t, self.ctx, x) for x in xs]
+        todo = list({c["case"]: c for c in cases if c["case"] not in self.done}.values())
+        self.run_now += len(todo)
         if todo:
-            with open(out_dir / LOG, "a") as log:
-                for row in run_tasks(
-                    p, todo, (evaluate, t), workers=workers, scheduler=scheduler, progress=None
-                ):
-                    row["context"] = ctx
+            with open(self.out_dir / LOG, "a") as log:
+                for row in run_tasks(self.p, todo, (evaluate, self.t), progress=None, **self.cluster):
+                    row["context"] = self.ctx
                     log.write(json.dumps(row) + "\n")
                     log.flush()
-                    done[row["case"]] = row
+                    self.done[row["case"]] = row
         scores = []
         for c in cases:
-            row = done[c["case"]]
-            history.append(row)
+            row = self.done[c["case"]]
+            self.history.append(row)
             s = row["score"] if row.get("score") is not None else FAILED
             scores.append(s)
-            if state["best"] is None or s < state["best"]["score_value"]:
-                state["best"] = {**row, "score_value": s}
-        state["generation"] += 1
-        if not quiet:
-            b = state["best"]
-            print(
-                f"  generation {state['generation']}: {len(history)} evaluations ({len(todo)} run now), "
-                f"best score {b['score_value']:.4g}",
-                file=sys.stderr,
-                flush=True,
-            )
+            if self.best is None or s < self.best["score_value"]:
+                self.best = {**row, "score_value": s}
+        self.generation += 1
+        self.last_run = len(todo)
         return scores
 
-    res = differential_evolution(
-        lambda x: FAILED,  # never called: evaluate_all computes every score (a population at a time)
-        bounds=[(0.0, 1.0)] * len(t.params),
-        x0=_start(t, base_values),
-        popsize=max(1, math.ceil(pop / len(t.params))),
-        maxiter=max(1, t.budget // pop - 1),
-        seed=t.seed,
-        workers=evaluate_all,
-        updating="deferred",
-        polish=False,
-        tol=0.0,
-        atol=0.0,
-    )
-    best = state["best"]
-    summary = {
+
+def _summary(t: Tuning, g: _Generations, message: str) -> dict:
+    best = g.best
+    return {
         "base": str(t.base),
         "params": [vars(prm) for prm in t.params],
         "best": {prm.name: best[prm.name] for prm in t.params},
         "score": best["score_value"],
         "runs": best.get("runs"),
         "penalties": best.get("penalties"),
-        "evaluations": len(history),
-        "run_now": state["run_now"],  #: evaluations this invocation ran (the rest were read back)
-        "generations": state["generation"],
-        "optimizer": {"method": "scipy.optimize.differential_evolution", "message": str(res.message)},
-        "context": ctx,
+        "evaluations": len(g.history),
+        "run_now": g.run_now,  #: evaluations this invocation ran (the rest were read back)
+        "generations": g.generation,
+        "optimizer": {"method": "scipy.optimize.differential_evolution", "message": message},
+        "context": g.ctx,
     }
+
+
+def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) -> dict:
+    """Tune; write the results into ``out_dir``; return the summary (``tuning.json``)."""
+    from scipy.optimize import differential_evolution
+
+    from . import cosim, scenario
+
+    out_dir = Path(out_dir)
+    p = scenario_payload(t.base)
+    ctx = context(t, p)
+    _, mds, params = cosim.load_system(scenario.load(t.base))
+    base_values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
+    base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
+    g = _Generations(t, ctx, p, _read_log(out_dir / LOG, ctx), out_dir, workers=workers, scheduler=scheduler)
+
+    def generation(func, xs):
+        scores = g(func, xs)
+        if not quiet:
+            print(f"  generation {g.generation}: {len(g.history)} evaluations ({g.last_run} run now), "
+                  f"best score {g.best['score_value']:.4g}", file=sys.stderr, flush=True)  # fmt: skip
+        return scores
+
+    pop = t.population()
+    res = differential_evolution(
+        lambda x: FAILED,  # never called: the generations compute every score (a population at a time)
+        bounds=[(0.0, 1.0)] * len(t.params),
+        x0=_start(t, base_values),
+        popsize=max(1, math.ceil(pop / len(t.params))),
+        maxiter=max(1, t.budget // pop - 1),
+        seed=t.seed,
+        workers=generation,
+        updating="deferred",
+        polish=False,
+        tol=0.0,
+        atol=0.0,
+    )
+    summary = _summary(t, g, str(res.message))
     (out_dir / "tuning.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-    convergence_plot(history, out_dir / "convergence.png")
+    convergence_plot(g.history, out_dir / "convergence.png")
     write_scenario(t, summary["best"], out_dir / "tuned.toml", score=summary["score"])
     return summary
 
