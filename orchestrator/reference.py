@@ -36,6 +36,38 @@ class Tolerances:
     integrator: str = "native"
 
 
+def _t_eval(scenario: Scenario) -> np.ndarray:
+    every = round(scenario.output_interval / scenario.step)
+    t_eval = scenario.start_time + np.arange(scenario.n_steps // every + 1) * scenario.output_interval
+    t_eval[-1] = min(t_eval[-1], scenario.stop_time)
+    return t_eval
+
+
+def _integrate(loop: ClosedLoop, scenario: Scenario, tolerances: Tolerances, stop, max_steps):
+    """``(ts, Xs, error, integrator)``: the compiled DOP853 where it can, else ``solve_ivp``."""
+    X0, t_eval = loop.initial(scenario.start_time), _t_eval(scenario)
+    native_solve = (
+        tolerances.method == "DOP853"
+        and tolerances.integrator == "native"
+        and loop.native
+        and len(X0) <= 64  # the kernel's state limit
+        and scenario.stop_time > scenario.start_time
+    )
+    integrator = "pneucosim kernels" if native_solve else "scipy solve_ivp"
+    stop = loop.stop = _with_step_limit(stop, max_steps, loop, native_solve)
+    try:
+        if native_solve:
+            span, atol = (scenario.start_time, scenario.stop_time), loop.atol(len(X0), tolerances.atol_scale)
+            return (*loop.solve_native(span, X0, t_eval, tolerances.rtol, atol, scenario.output_interval, stop),
+                    integrator)  # fmt: skip
+        return (*_solve_ivp(loop, scenario, X0, t_eval, tolerances), integrator)
+    except ArithmeticError as exc:  # StateError: the physics left its domain
+        error = f"reference stopped: {exc}"
+    except Stopped as exc:
+        error = str(exc)
+    return np.zeros(0), np.zeros((0, len(X0))), error, integrator
+
+
 def simulate(
     scenario: Scenario,
     *,
@@ -50,41 +82,8 @@ def simulate(
     (counted in blocks of 64 by the compiled integrator, as rhs calls / 12 by ``solve_ivp``: a limit of
     work, so the same on every machine). Either way the result is incomplete and says so."""
     loop = build(scenario)
-    every = round(scenario.output_interval / scenario.step)
-    n_out = scenario.n_steps // every
-    t_eval = scenario.start_time + np.arange(n_out + 1) * scenario.output_interval
-    t_eval[-1] = min(t_eval[-1], scenario.stop_time)
-    X0 = loop.initial(scenario.start_time)
     t_wall = time.perf_counter()
-    error = None
-    native_solve = (
-        tolerances.method == "DOP853"
-        and tolerances.integrator == "native"
-        and loop.native
-        and len(X0) <= 64  # the kernel's state limit
-        and scenario.stop_time > scenario.start_time
-    )
-    integrator = "pneucosim kernels" if native_solve else "scipy solve_ivp"
-    stop = loop.stop = _with_step_limit(stop, max_steps, loop, native_solve)
-    try:
-        if native_solve:
-            ts, Xs, error = loop.solve_native(
-                (scenario.start_time, scenario.stop_time),
-                X0,
-                t_eval,
-                tolerances.rtol,
-                loop.atol(len(X0), tolerances.atol_scale),
-                scenario.output_interval,
-                stop,
-            )
-        else:
-            ts, Xs, error = _solve_ivp(loop, scenario, X0, t_eval, tolerances)
-    except ArithmeticError as exc:  # StateError: the physics left its domain
-        error = f"reference stopped: {exc}"
-        ts, Xs = np.zeros(0), np.zeros((0, len(X0)))
-    except Stopped as exc:
-        error = str(exc)
-        ts, Xs = np.zeros(0), np.zeros((0, len(X0)))
+    ts, Xs, error, integrator = _integrate(loop, scenario, tolerances, stop, max_steps)
     wall = time.perf_counter() - t_wall
     rows = [loop.outputs(t, X, c) for t, X, c in zip(ts, Xs, loop.event_counters(ts, Xs))]
     signals = {"time": np.asarray(ts)}
