@@ -24,10 +24,8 @@ def _overwrite(p) -> None:
     )
 
 
-def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pneucosim", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def _one_scenario(sub) -> None:
+    """Build, run and reference: one scenario in this process."""
     p = sub.add_parser("build", help="build the FMUs (default into fmus/build/)")
     p.add_argument("--out", help="folder for the FMUs")
     p.set_defaults(func=c.cmd_build)
@@ -56,6 +54,9 @@ def make_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=c.cmd_reference)
 
+
+def _studies(sub) -> None:
+    """Regress and compare: a scenario against the reference, the variants side by side."""
     p = sub.add_parser("regress", help="co-simulation error vs step size against the reference")
     p.add_argument("scenario")
     p.add_argument(
@@ -93,6 +94,9 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=c.cmd_compare)
 
+
+def _on_dask(sub) -> None:
+    """Sweep and tune: many cases on Dask."""
     p = sub.add_parser("sweep", help="run a parameter sweep or Monte Carlo study on Dask")
     p.add_argument("sweep", help="sweep TOML file")
     p.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
@@ -120,6 +124,9 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cc.cmd_tune)
 
+
+def _files(sub) -> None:
+    """Check and export-ssp: the files alone."""
     p = sub.add_parser("check", help="validate a scenario (or sweep) file and its system, run nothing")
     p.add_argument("scenario")
     p.set_defaults(func=c.cmd_check)
@@ -128,6 +135,19 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario")
     p.add_argument("--out", required=True, help="the .ssp file to write")
     p.set_defaults(func=c.cmd_export_ssp)
+
+
+def make_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pneucosim",
+        description="Co-simulation of a pneumatic active suspension: build its FMUs, run scenarios, solve the "
+        "monolithic reference, compare controllers, sweep and tune on Dask.",
+        epilog="exit status: 0 done, 1 the simulation failed (results so far written and marked), 2 bad input, "
+        "128 + n a signal (130: Ctrl-C)",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add in (_one_scenario, _studies, _on_dask, _files):
+        add(sub)
     return parser
 
 
