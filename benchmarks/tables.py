@@ -36,6 +36,7 @@ def _check(ok: bool) -> str:
 def table(data: dict) -> str:
     """The Markdown table of the headline figures, each with its target."""
     m, sc = data["bench_master"]["per_step"], data["bench_scenario"]["rows"]
+    bm_rows = data["bench_master"]["rows"]
     run, ref = sc["pneucosim run"], sc["pneucosim reference"]
     machine = data["bench_master"]["machine"]
     rows = [
@@ -74,6 +75,12 @@ def table(data: dict) -> str:
             "pneucosim's stepping loop per macro step",
             f"{m['master loop [us]']:.1f} µs = {m['loop / (model work + FMI floor)']:.2f}× (model work + floor)",
             f"≤ 1.25× {_check(m['loop / (model work + FMI floor)'] <= 1.25)}",
+        ),
+        (
+            "the same run with the shipped linear extrapolation, per macro step (whole run)",
+            f"{bm_rows['pneucosim master, linear extrapolation (whole run)']['per_step_us']:.1f} µs "
+            f"(zero-order hold {bm_rows['pneucosim master (whole run)']['per_step_us']:.1f} µs)",
+            "",
         ),
         (
             "libcosim on the same FMUs, per macro step",

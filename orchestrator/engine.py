@@ -26,10 +26,10 @@ from .domain import GENERIC, Domain, versions
 from .errors import CosimError
 from .fmi import FmuSlave
 from .loading import load_system
-from .master import EXTRAPOLATION, SlaveIO
 from .recorder import Recorder
 from .runfolder import STOP, write_json
 from .scenario import Scenario
+from .slave_io import EXTRAPOLATION, SlaveIO
 from .system import SystemDescription
 
 

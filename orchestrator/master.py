@@ -20,78 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import CosimError
-
-#: extrapolation name -> polynomial order through the last 1, 2 or 3 communication points
-EXTRAPOLATION = {"zoh": 0, "linear": 1, "quadratic": 2}
-
-
-def lagrange(order: int, s: float) -> tuple[float, float, float]:
-    """Weights of ``(y_n, y_{n-1}, y_{n-2})`` for the polynomial of ``order`` through them, at ``t_n + s*h``."""
-    if order == 0:
-        return 1.0, 0.0, 0.0
-    if order == 1:
-        return 1.0 + s, -s, 0.0
-    return (s + 1.0) * (s + 2.0) / 2.0, -s * (s + 2.0), s * (s + 1.0) / 2.0
-
-
-class SlaveIO:
-    """One slave's place in the master: its input gather indices and output slice of ``Y``."""
-
-    def __init__(self, slave, inputs: list[str], sources: list[int], outputs: list[str], offset: int):
-        self.slave = slave
-        self.name = slave.name
-        self.inputs, self.outputs = list(inputs), list(outputs)
-        self.src = np.asarray(sources, dtype=np.intp)
-        self.in_vr, self.n_in, self.u, self.u_ptr = slave.buffers(self.inputs)
-        self.out_vr, self.n_out, _, _ = slave.buffers(self.outputs)
-        self.offset = offset
-        self.rate = 1  #: the slave steps every ``rate`` base steps (multi-rate)
-        self.orders = np.zeros(len(self.inputs), dtype=int)  #: extrapolation order per input
-        self._weights = None
-
-    def bind(self, Y: np.ndarray):
-        import ctypes
-
-        self.Y = Y
-        self.y = Y[self.offset : self.offset + self.n_out]
-        self.y_ptr = self.y.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-
-    def set_extrapolation(self, orders):
-        """Per-input polynomial order (0 = zero-order hold). Inputs are set to the polynomial's value at the
-        middle of the slave's step (the best constant over the step) and, before outputs are read, at its
-        end, so that direct-feedthrough outputs belong to the step's end time."""
-        self.orders = np.asarray(orders, dtype=int)
-        self._weights = None
-        if self.orders.any():
-            self._weights = {}
-            for avail in (0, 1, 2):
-                eff = np.minimum(self.orders, avail)
-                for where, s in (("mid", 0.5 * self.rate), ("end", 1.0)):
-                    w = np.array([lagrange(int(o), s) for o in eff]).T
-                    self._weights[(avail, where)] = (w[0].copy(), w[1].copy(), w[2].copy())
-
-    @property
-    def extrapolates(self) -> bool:
-        return self._weights is not None
-
-    def push_inputs(self, history=None, where: str = "mid"):
-        """Set the inputs from ``Y`` (zero-order hold), or extrapolated from ``history = (H1, H2, avail)``."""
-        if not self.n_in:
-            return
-        if history is None or self._weights is None:
-            self.Y.take(self.src, out=self.u)
-        else:
-            H1, H2, avail = history
-            w0, w1, w2 = self._weights[(avail, where)]
-            src = self.src
-            np.multiply(w0, self.Y[src], out=self.u)
-            self.u += w1 * H1[src]
-            self.u += w2 * H2[src]
-        self.slave.set_real(self.in_vr, self.n_in, self.u, self.u_ptr)
-
-    def pull_outputs(self):
-        """Read the FMU's outputs into its slice of ``Y``."""
-        self.slave.get_real(self.out_vr, self.n_out, self.y, self.y_ptr)
+from .slave_io import SlaveIO, lagrange
 
 
 class Algorithm:
@@ -175,6 +104,37 @@ class Algorithm:
         if any(s.extrapolates for s in self.slaves):
             Y = self.slaves[0].Y
             self.history = [Y.copy(), Y.copy(), 0]
+            self.uniform = self._uniform_weights()
+            self._E, self._T = np.empty_like(Y), np.empty_like(Y)
+
+    #: where every input of every slave extrapolates with one order at rate 1: (available points, "mid" or
+    #: "end") -> the three weights, so that the extrapolation is computed once for all signals; else None
+    uniform = None
+
+    def _uniform_weights(self):
+        fed = [s for s in self.slaves if s.n_in]
+        orders = {int(o) for s in fed for o in s.orders}
+        if len(orders) != 1 or any(s.rate != 1 for s in self.slaves) or 0 in orders:
+            return None
+        (order,) = orders
+        return {
+            (avail, where): lagrange(min(order, avail), at)
+            for avail in (0, 1, 2)
+            for where, at in (("mid", 0.5), ("end", 1.0))
+        }
+
+    def extrapolated(self, where: str) -> np.ndarray:
+        """``w0*Y + w1*H1 + w2*H2`` for every signal (the uniform weights): the same operations, in the same
+        order, as ``SlaveIO.push_inputs`` does per input."""
+        H1, H2, avail = self.history
+        w0, w1, w2 = self.uniform[(avail, where)]
+        E, T = self._E, self._T
+        np.multiply(w0, self.slaves[0].Y, out=E)
+        np.multiply(w1, H1, out=T)
+        np.add(E, T, out=E)
+        np.multiply(w2, H2, out=T)
+        np.add(E, T, out=E)
+        return E
 
     def step(self, n: int):
         """Advance the slaves due at ``n`` from ``t_n``; every slave's step ends on a base time point."""
@@ -223,6 +183,9 @@ class Jacobi(Algorithm):
                     s.push_inputs()
             return
         Y = slaves[0].Y
+        if self.uniform is not None:
+            self._step_uniform(slaves, hist, Y)
+            return
         for s in slaves:  # feedthrough outputs belong to the step's end: inputs extrapolated to t_{n+1}
             if (n + 1) % s.rate == 0 and s.extrapolates:
                 s.push_inputs(hist, "end")
@@ -236,6 +199,22 @@ class Jacobi(Algorithm):
         for s in slaves:
             if (n + 1) % s.rate == 0:
                 s.push_inputs(hist, "mid")
+
+    def _step_uniform(self, slaves, hist, Y):
+        """The extrapolating exchange above when every input extrapolates alike at rate 1: the polynomial
+        is evaluated once for all signals (the same bits as per input)."""
+        E = self.extrapolated("end")
+        for s in slaves:
+            s.push_from(E)
+        H1, H2, avail = hist
+        np.copyto(H2, H1)
+        np.copyto(H1, Y)
+        hist[2] = min(avail + 1, 2)
+        for s in slaves:
+            s.pull_outputs()
+        E = self.extrapolated("mid")
+        for s in slaves:
+            s.push_from(E)
 
 
 class GaussSeidel(Algorithm):
@@ -302,6 +281,5 @@ __all__ = [
     "CosimError",
     "GaussSeidel",
     "Jacobi",
-    "SlaveIO",
     "stepping_loop",
 ]

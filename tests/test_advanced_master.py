@@ -127,3 +127,23 @@ adaptive = {{ rtol = -1, bogus = 2 }}
         "master.adaptive.bogus: unknown key",
     ):
         assert fragment in err, err
+
+
+def test_extrapolation_for_all_signals_at_once_is_the_per_input_one_bit_for_bit():
+    """Where every input extrapolates alike, Jacobi evaluates the polynomial once for all signals
+    (``Algorithm.extrapolated``): the same bits as the per-input path it replaces."""
+    sc = _load("paper-sine", stop_time=2.0, extrapolation="linear", record=REC)
+    seen = []
+    fast = cosim.simulate(sc, hook=seen.append)
+
+    def per_input(algorithm):
+        algorithm._uniform_weights = lambda: None
+        seen.append(algorithm)
+
+    slow = cosim.simulate(sc, hook=per_input)
+    assert fast.complete and slow.complete
+    assert seen[0].uniform is not None and seen[1].uniform is None
+    for name in REC:
+        np.testing.assert_array_equal(fast.signals[name], slow.signals[name], err_msg=name)
+    quadratic = cosim.simulate(sc.with_changes(extrapolation="quadratic"))
+    assert not np.array_equal(quadratic.signals["plant.z_s"], fast.signals["plant.z_s"])

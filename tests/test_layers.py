@@ -120,6 +120,7 @@ FLOORS = {
         "orchestrator/domain.py",
         "orchestrator/loading.py",
         "orchestrator/ssd_write.py",
+        "orchestrator/slave_io.py",
     ],
     "studies": [
         *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),

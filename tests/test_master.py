@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pneucosim.orchestrator.errors import CosimError
-from pneucosim.orchestrator.master import GaussSeidel, Jacobi, SlaveIO, stepping_loop
+from pneucosim.orchestrator.master import GaussSeidel, Jacobi, stepping_loop
 from pneucosim.orchestrator.recorder import Recorder
+from pneucosim.orchestrator.slave_io import SlaveIO
 
 
 class MockSlave:
