@@ -16,7 +16,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.orchestrator import cosim, scenario  # noqa: E402
+from pneucosim.orchestrator.engine import scenario  # noqa: E402
+from pneucosim.orchestrator.studies import cosim  # noqa: E402
 
 from benchmarks.common import machine, write  # noqa: E402
 

@@ -17,8 +17,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.orchestrator import cosim, inprocess, scenario  # noqa: E402
-from pneucosim.orchestrator.ssd_write import write_ssd  # noqa: E402
+from pneucosim.orchestrator.engine import scenario  # noqa: E402
+from pneucosim.orchestrator.engine.ssd_write import write_ssd  # noqa: E402
+from pneucosim.orchestrator.studies import cosim, inprocess  # noqa: E402
 
 from benchmarks import null_fmus  # noqa: E402
 from benchmarks.common import machine, median_time, write  # noqa: E402

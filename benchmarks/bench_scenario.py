@@ -22,13 +22,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.orchestrator import scenario  # noqa: E402
+from pneucosim.orchestrator.engine import scenario  # noqa: E402
 
 from benchmarks.common import machine, write  # noqa: E402
 
 CHILD = """
 import resource, sys, time
-from pneucosim.orchestrator import report
+from pneucosim.orchestrator.studies import report
 figures = report.figures
 spent = [0.0]
 def timed(*args, **kwargs):

@@ -16,7 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.orchestrator import sweep as sw  # noqa: E402
+from pneucosim.orchestrator.studies import sweep as sw  # noqa: E402
 
 from benchmarks.common import machine, on_warm_cluster, write  # noqa: E402
 

@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.orchestrator import tune, tune_search  # noqa: E402
+from pneucosim.orchestrator.studies import tune, tune_search  # noqa: E402
 
 from benchmarks.common import machine, on_warm_cluster, write  # noqa: E402
 

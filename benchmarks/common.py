@@ -13,7 +13,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def machine() -> dict:
-    from pneucosim.orchestrator.cosim import versions
+    from pneucosim.orchestrator.studies.cosim import versions
 
     info = versions()
     info.update(

@@ -14,8 +14,15 @@ from ..fmus import native
 from ..fmus.validation import ParameterError
 from . import commands as c
 from . import commands_cluster as cc
-from .errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, CosimError, FmuRefused, ScenarioError
-from .runfolder import STOP, Interrupted, checkpoint
+from .engine.errors import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    CosimError,
+    FmuRefused,
+    ScenarioError,
+)
+from .engine.runfolder import STOP, Interrupted, checkpoint
 
 
 def _overwrite(p) -> None:
@@ -184,7 +191,7 @@ def entry() -> None:
     with STOP:  # held from here to the exit, so that no signal finds the default handler back
         code = main()
         STOP.ignore_from_now()
-    fmi = sys.modules.get("pneucosim.orchestrator.fmi")
+    fmi = sys.modules.get("pneucosim.orchestrator.engine.fmi")
     if fmi is not None and fmi._next_env:
         sys.stdout.flush()
         sys.stderr.flush()

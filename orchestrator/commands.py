@@ -7,8 +7,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .errors import EXIT_FAILED, ScenarioError
-from .runfolder import STOP, RunFolder, check_writable
+from .engine.errors import EXIT_FAILED, ScenarioError
+from .engine.runfolder import STOP, RunFolder, check_writable
 
 
 def cmd_build(args) -> int:
@@ -44,7 +44,8 @@ def default_out(name: str) -> Path:
 
 
 def cmd_run(args) -> int:
-    from . import cosim, report, scenario
+    from .engine import scenario
+    from .studies import cosim, report
 
     sc = scenario.load(args.scenario)
     cosim.load_system(sc)  # every problem of the system and its FMUs before the folder is touched
@@ -66,7 +67,7 @@ def cmd_run(args) -> int:
 def _write_metrics(result, out: Path) -> dict:
     import json
 
-    from . import metrics
+    from .studies import metrics
 
     m = metrics.compute(result.signals)
     m["complete"] = result.complete
@@ -76,7 +77,8 @@ def _write_metrics(result, out: Path) -> dict:
 
 
 def cmd_reference(args) -> int:
-    from . import cosim, reference, report, scenario
+    from .engine import scenario
+    from .studies import cosim, reference, report
 
     sc = scenario.load(args.scenario)
     cosim.load_system(sc)
@@ -91,7 +93,7 @@ def cmd_reference(args) -> int:
         m = _write_metrics(result, out)
         report.run_report(result, m, out)
     if args.baseline:
-        from . import baseline
+        from .studies import baseline
 
         for path in baseline.write(result, m, Path(args.baseline)):
             print(f"wrote baseline {path}")
@@ -132,7 +134,8 @@ def _parse_steps(text):
 
 
 def cmd_regress(args) -> int:
-    from . import cosim, regress, scenario
+    from .engine import scenario
+    from .studies import cosim, regress
 
     sc = scenario.load(args.scenario)
     steps = _parse_steps(args.steps) if args.steps else list(sc.regress_steps)
@@ -178,7 +181,8 @@ def cmd_regress(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from . import compare, cosim, scenario
+    from .engine import scenario
+    from .studies import compare, cosim
 
     sc = scenario.load(args.scenario)
     variants = args.variants.split(",") if args.variants else list(compare.VARIANTS)
@@ -222,10 +226,11 @@ def cmd_compare(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from . import cosim, scenario
+    from .engine import scenario
+    from .studies import cosim
 
     if scenario.is_sweep_file(args.scenario):
-        from . import sweep as sw
+        from .studies import sweep as sw
 
         sweep = sw.load(args.scenario)
         sw.check_axes(sweep)
@@ -241,7 +246,8 @@ def cmd_check(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from . import scenario, ssp_export
+    from .engine import scenario
+    from .studies import ssp_export
 
     out = Path(args.out)
     check_writable(out, "--out", folder=False)

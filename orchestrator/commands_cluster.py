@@ -7,12 +7,12 @@ import sys
 from pathlib import Path
 
 from .commands import Progress, default_out
-from .errors import ScenarioError
-from .runfolder import RunFolder
+from .engine.errors import ScenarioError
+from .engine.runfolder import RunFolder
 
 
 def cmd_sweep(args) -> int:
-    from . import sweep as sw
+    from .studies import sweep as sw
 
     sweep = sw.load(args.sweep)
     if args.workers is not None and args.workers < 1:
@@ -44,13 +44,13 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_tune(args) -> int:
-    from . import tune, tune_search
+    from .studies import tune, tune_search
 
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
     if args.scheduler is not None:
         _check_scheduler(args.scheduler)
-    from . import scenario
+    from .engine import scenario
 
     if scenario.is_sweep_file(args.spec):  # names a base scenario: a tuning file
         if args.params:

@@ -23,7 +23,7 @@ def fmu_dir(tmp_path_factory):
 @pytest.fixture(autouse=True)
 def no_fmu_instance_left_behind():
     """Every test must leave no FMU instance alive (the master frees them on every path)."""
-    from pneucosim.orchestrator.fmi import FmuSlave
+    from pneucosim.orchestrator.engine.fmi import FmuSlave
 
     yield
     leaked = [s.name for s in FmuSlave.live]
@@ -45,7 +45,7 @@ def pytest_unconfigure(config):
     import os
     import sys
 
-    if "code" in _status and sys.modules.get("pneucosim.orchestrator.fmi") is not None:
+    if "code" in _status and sys.modules.get("pneucosim.orchestrator.engine.fmi") is not None:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_status["code"])

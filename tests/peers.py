@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pneucosim.orchestrator.scenario import Scenario
+from pneucosim.orchestrator.engine.scenario import Scenario
 
 
 def libcosim_request(scenario: Scenario, system, params: dict, *, record=None) -> dict:

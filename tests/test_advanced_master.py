@@ -6,8 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pneucosim.orchestrator import cosim, reference, scenario
 from pneucosim.orchestrator.cli import main
+from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.studies import cosim, reference
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent

@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 from pneucosim.fmus import builder
-from pneucosim.orchestrator import cosim, scenario
 from pneucosim.orchestrator.cli import main
+from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.studies import cosim
 
 from tests import clean_host, peers
 

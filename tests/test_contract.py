@@ -23,7 +23,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pneucosim.orchestrator.cli import main
-from pneucosim.orchestrator.runfolder import LOCK
+from pneucosim.orchestrator.engine.runfolder import LOCK
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent

@@ -7,7 +7,7 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 from pneucosim import controller as ctl
-from pneucosim.orchestrator.fmi import FmuSlave
+from pneucosim.orchestrator.engine.fmi import FmuSlave
 
 from tests import closed_loop
 

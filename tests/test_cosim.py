@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-from pneucosim.orchestrator import cosim, scenario
 from pneucosim.orchestrator.cli import main
-from pneucosim.orchestrator.fmi import FmuSlave
+from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.engine.fmi import FmuSlave
+from pneucosim.orchestrator.studies import cosim
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -156,7 +157,7 @@ def test_bad_scenarios_exit_2_with_every_problem(tmp_path, capsys, text, fragmen
 def test_in_process_pure_models_reproduce_the_cosimulation_bit_for_bit():
     """The FMU wrappers add nothing: the same pure functions stepped in the master's Jacobi order, without
     FMI, give the co-simulation's numbers exactly (also the yardstick of benchmarks/bench_master.py)."""
-    from pneucosim.orchestrator import inprocess
+    from pneucosim.orchestrator.studies import inprocess
 
     sc = scenario.load(PAPER).with_changes(stop_time=1.0, extrapolation="zoh")  # inprocess holds inputs
     ours = cosim.simulate(sc).signals

@@ -8,7 +8,8 @@ import re
 from pathlib import Path
 
 import pytest
-from pneucosim.orchestrator import compare, docs, scenario
+from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.studies import compare, docs
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -40,7 +41,7 @@ def test_fmu_tables_match_the_fmus(fmu_dir):
     text = FMU_PAGE.read_text()
     assert "<!-- fmu:" in text
     assert docs.render(text, fmu_dir) == text, (
-        f"run: python -m pneucosim.orchestrator.docs {docs.DEFAULT_PAGE}"
+        f"run: python -m pneucosim.orchestrator.studies.docs {docs.DEFAULT_PAGE}"
     )
 
 
@@ -81,11 +82,11 @@ def test_compare_writes_five_variants_and_the_results_page_is_current(tmp_path):
 
 @pytest.mark.integration
 def test_the_agreement_of_every_shipped_scenario_is_current():
-    from pneucosim.orchestrator import agreement
+    from pneucosim.orchestrator.studies import agreement
 
     text = RESULTS_PAGE.read_text()
     assert agreement.render(text, agreement.measure_all(ROOT)) == text, (
-        "run: python -m pneucosim.orchestrator.agreement docs/results.md"
+        "run: python -m pneucosim.orchestrator.studies.agreement docs/results.md"
     )
 
 

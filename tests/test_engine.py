@@ -31,7 +31,7 @@ SSD = """<?xml version="1.0" encoding="UTF-8"?>
 
 CHILD = """
 import json, sys
-from pneucosim.orchestrator import engine, scenario
+from pneucosim.orchestrator.engine import cosimulation as engine, scenario
 sc = scenario.load(sys.argv[1])
 r = engine.simulate(sc)
 ours = [m for m in sys.modules if m.startswith("pneucosim.")]
@@ -74,15 +74,25 @@ def test_the_engine_runs_foreign_fmus_without_pneucosims_models(foreign):
     assert got["y"][:3] == [0.0, 2 * h, 2 * 2 * h]
     for n in (1, 10, 100):
         assert got["x"][n] == pytest.approx(h * h * n * (n - 1), rel=1e-12)
-    domain = {"controller", "fmus.plant", "fmus.valve", "fmus.road", "fmus.builder", "orchestrator.models"}
+    # nothing of the models, the controller, the builder, the kernels or the studies (pneucosim's domain)
+    domain = (
+        "controller",
+        "fmus.plant",
+        "fmus.valve",
+        "fmus.road",
+        "fmus.builder",
+        "fmus.native",
+        "orchestrator.studies",
+    )
     loaded = {m.removeprefix("pneucosim.") for m in got["modules"]}
-    assert not loaded & (domain | {"orchestrator.cosim", "fmus.native"}), sorted(loaded)
-    assert not any(m.startswith("controller") for m in loaded)
+    assert not [m for m in loaded if m.startswith(domain)], sorted(loaded)
+    assert any(m.startswith("orchestrator.engine.") for m in loaded)
 
 
 def test_the_engine_checks_parameters_by_the_model_description_types(foreign):
-    from pneucosim.orchestrator import engine, scenario
-    from pneucosim.orchestrator.errors import ScenarioError
+    from pneucosim.orchestrator.engine import cosimulation as engine
+    from pneucosim.orchestrator.engine import scenario
+    from pneucosim.orchestrator.engine.errors import ScenarioError
 
     sc = scenario.load(_scenario(foreign, "bad", '[parameters.source]\nslope = "steep"\nnosuch = 1.0\n'))
     with pytest.raises(ScenarioError) as info:

@@ -22,7 +22,8 @@ import pytest
 from pneucosim import controller as ctl
 from pneucosim.controller import core
 from pneucosim.fmus import builder, native, plant, valve
-from pneucosim.orchestrator import metrics, reference, scenario
+from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.studies import metrics, reference
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if not p.name.startswith("sweep-"))

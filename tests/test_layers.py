@@ -92,7 +92,9 @@ def test_pure_modules_know_nothing_of_fmi(path):
     assert _imports(path) <= allowed, _imports(path) - allowed
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "orchestrator").glob("*.py")), ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path", sorted((ROOT / "orchestrator").rglob("*.py")), ids=lambda p: p.relative_to(ROOT).as_posix()
+)
 def test_orchestrator_never_imports_pythonfmu(path):
     assert "pythonfmu" not in _imports(path)
 
@@ -112,25 +114,9 @@ FLOORS = {
     "kernel": ["fmus/__init__.py", "fmus/validation.py", "fmus/integrators.py", "fmus/native/*.py"],
     "models": ["fmus/plant.py", "fmus/valve.py", "fmus/road.py", "controller/*.py"],
     "wrappers": ["fmus/slavebase.py", "fmus/*_fmu.py", "fmus/builder.py", "fmus/documentation.py"],
-    "engine": [
-        "orchestrator/__init__.py",
-        *(f"orchestrator/{m}.py" for m in ("errors", "runfolder", "fmi", "system", "scenario", "master")),
-        *(f"orchestrator/{m}.py" for m in ("adaptive", "algorithms", "engine", "archive", "recorder")),
-        "orchestrator/scenario_file.py",
-        "orchestrator/domain.py",
-        "orchestrator/loading.py",
-        "orchestrator/ssd_write.py",
-        "orchestrator/slave_io.py",
-    ],
-    "studies": [
-        *(f"orchestrator/{m}.py" for m in ("cosim", "models", "reference", "regress", "compare", "metrics")),
-        *(f"orchestrator/{m}.py" for m in ("report", "sweep", "tune", "tune_search", "agreement")),
-        *(
-            f"orchestrator/{m}.py"
-            for m in ("inprocess", "baseline", "docs", "ssp_export", "sweep_file", "tasks", "closed_loop")
-        ),
-    ],
-    "cli": ["orchestrator/cli.py", "orchestrator/commands.py", "orchestrator/commands_cluster.py"],
+    "engine": ["orchestrator/__init__.py", "orchestrator/engine/*.py"],
+    "studies": ["orchestrator/studies/*.py"],
+    "cli": ["orchestrator/*.py"],  # what is left at the top of orchestrator/: cli.py and its commands
 }
 ORDER = list(FLOORS)
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pneucosim.orchestrator.errors import CosimError
-from pneucosim.orchestrator.master import GaussSeidel, Jacobi, stepping_loop
-from pneucosim.orchestrator.recorder import Recorder
-from pneucosim.orchestrator.slave_io import SlaveIO
+from pneucosim.orchestrator.engine.errors import CosimError
+from pneucosim.orchestrator.engine.master import GaussSeidel, Jacobi, stepping_loop
+from pneucosim.orchestrator.engine.recorder import Recorder
+from pneucosim.orchestrator.engine.slave_io import SlaveIO
 
 
 class MockSlave:

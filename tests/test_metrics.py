@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from pneucosim.orchestrator import metrics
+from pneucosim.orchestrator.studies import metrics
 
 # ISO 2631-1:1997 Table 3, W_k weighting factors x 1000 at one-third-octave centre frequencies
 WK_TABLE = {
@@ -81,7 +81,7 @@ def test_compute_on_a_synthetic_run():
 
 
 def test_compare_flags_a_variant_whose_cosimulation_is_off_its_reference():
-    from pneucosim.orchestrator import compare
+    from pneucosim.orchestrator.studies import compare
 
     result = {
         "variants": {"passive": {"rms_acceleration": 1.0}, "back_ppf": {"rms_acceleration": 0.957}},

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pneucosim.orchestrator import baseline, reference, regress, scenario
 from pneucosim.orchestrator.cli import main
+from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.studies import baseline, reference, regress
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -107,7 +108,7 @@ def test_regress_command_table_plot_and_threshold_exit(tmp_path, capsys):
 def test_committed_baseline_still_holds():
     """The paper scenario's reference (10 s) against tests/data. Stated tolerance: 1e-7 m, 1e-4 m/s^2, 0.1 Pa,
     1e-2 V on the 10 ms samples and 1e-6 relative on the metrics. Refresh on purpose with `make baseline`."""
-    from pneucosim.orchestrator import metrics
+    from pneucosim.orchestrator.studies import metrics
 
     sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
     result = reference.simulate(sc)
@@ -129,7 +130,7 @@ def test_reference_and_cosimulation_count_the_guard_alike():
     """The reference counts the controller's events too (it used to report 0): on the paper scenario, where
     the theta_G guard is active about half the time, the fraction of time it is active agrees with a fine
     co-simulation's (h = 0.25 ms, linear extrapolation; measured 0.540 and 0.548)."""
-    from pneucosim.orchestrator import cosim
+    from pneucosim.orchestrator.studies import cosim
 
     base = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=3.0)
     ref = reference.simulate(base).signals

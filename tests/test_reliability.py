@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 from pneucosim.fmus.builder import build_script
-from pneucosim.orchestrator import cosim, scenario
 from pneucosim.orchestrator.cli import main
-from pneucosim.orchestrator.errors import FmuRefused
-from pneucosim.orchestrator.fmi import FmuSlave, check_archive
+from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.engine.errors import FmuRefused
+from pneucosim.orchestrator.engine.fmi import FmuSlave, check_archive
+from pneucosim.orchestrator.studies import cosim
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent

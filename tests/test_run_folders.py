@@ -1,4 +1,4 @@
-"""The contract of an output folder (``orchestrator/runfolder.py``): one run owns it, every end of a run —
+"""The contract of an output folder (``orchestrator/engine/runfolder.py``): one run owns it, every end of a run —
 success, failure, SIGINT, SIGTERM, SIGHUP, ``kill -9`` — leaves it complete or marked, nothing of another run
 is in it, and no FMU extraction folder is left in the temp dir. Sweeps resume only their own current cases."""
 

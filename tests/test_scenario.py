@@ -7,8 +7,8 @@ from dataclasses import fields
 from pathlib import Path
 
 import pytest
-from pneucosim.orchestrator import scenario
-from pneucosim.orchestrator.errors import ScenarioError
+from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.engine.errors import ScenarioError
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "scenarios" / "paper-sine.toml"

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from pneucosim.orchestrator import sweep as sw
 from pneucosim.orchestrator.cli import main
+from pneucosim.orchestrator.studies import sweep as sw
 
 from tests.test_fuzz import CASES, _check, to_toml
 

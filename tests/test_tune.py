@@ -11,8 +11,8 @@ import time
 from pathlib import Path
 
 import pytest
-from pneucosim.orchestrator import tune
 from pneucosim.orchestrator.cli import main
+from pneucosim.orchestrator.studies import tune
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "scenarios" / "paper-sine.toml"
@@ -134,7 +134,7 @@ def test_a_tuning_is_deterministic_writes_a_scenario_and_resumes_by_replay(tmp_p
     # the tuned scenario runs, with the tuned values
     capsys.readouterr()
     assert main(["check", str(tmp_path / "a" / "tuned.toml")]) == 0
-    from pneucosim.orchestrator import scenario
+    from pneucosim.orchestrator.engine import scenario
 
     sc = scenario.load(tmp_path / "a" / "tuned.toml")
     assert sc.parameters["controller"]["k1"] == a["best"]["k1"]
@@ -181,7 +181,8 @@ def test_a_tuning_stopped_by_a_signal_resumes_to_the_same_result(tmp_path):
 def test_the_reference_stops_at_its_step_limit_the_same_every_time(mode):
     """A limit of work, not of time: the same run stops at the same place on every machine."""
     from pneucosim.fmus import native
-    from pneucosim.orchestrator import reference, scenario
+    from pneucosim.orchestrator.engine import scenario
+    from pneucosim.orchestrator.studies import reference
 
     before = native.mode()
     native.select(mode)

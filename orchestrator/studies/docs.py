@@ -1,5 +1,5 @@
 """Generated parts of the documentation: each FMU's inputs, outputs and parameters, read from the built FMUs'
-model descriptions (so the documentation is the interface). ``python -m pneucosim.orchestrator.docs
+model descriptions (so the documentation is the interface). ``python -m pneucosim.orchestrator.studies.docs
 [docs/fmus.md]`` rewrites every ``<!-- fmu:<Model>:begin -->`` ... ``<!-- fmu:<Model>:end -->`` block of that
 page (default ``docs/fmus.md``); a test checks they are current."""
 
@@ -56,7 +56,7 @@ def update(page: Path, fmu_dir: Path) -> bool:
 
 
 if __name__ == "__main__":
-    from ..fmus import builder
+    from ...fmus import builder
 
     fmus, _ = builder.ensure_built()
     print(

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import controller as ctl
-from ..fmus import plant, valve
+from ... import controller as ctl
+from ...fmus import plant, valve
+from ..engine.scenario import Scenario
 from .closed_loop import build
-from .scenario import Scenario
 
 
 def run(scenario: Scenario) -> dict:

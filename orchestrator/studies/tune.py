@@ -38,7 +38,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
-from .errors import ScenarioError
+from ..engine.errors import ScenarioError
 
 #: name -> (low, high, log scale): where each gain of the controller is searched unless the spec says
 BOUNDS = {
@@ -139,7 +139,8 @@ def load(path) -> Tuning:
 
 
 def _checked(t: Tuning) -> Tuning:
-    from . import cosim, scenario
+    from ..engine import scenario
+    from . import cosim
 
     if not isinstance(t.budget, int) or t.budget < 4:
         raise ScenarioError("--budget", [f"{t.budget!r}: must be an integer >= 4"])
@@ -169,7 +170,8 @@ def _runs(t: Tuning, sc):
 
 def evaluate(p: dict, case: dict, t: Tuning) -> dict:
     """One candidate, anywhere (a Dask task): its runs' metrics and score; never raises."""
-    from . import cosim, metrics, reference, scenario
+    from ..engine import scenario
+    from . import cosim, metrics, reference
     from .tasks import materialise
 
     t0 = time.perf_counter()

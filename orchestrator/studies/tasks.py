@@ -13,7 +13,8 @@ from pathlib import Path
 
 def scenario_payload(path: Path) -> dict:
     """The scenario at ``path`` and its system, with the FMU files as bytes, self-contained for any worker."""
-    from . import cosim, scenario
+    from ..engine import scenario
+    from . import cosim
 
     path = Path(path)
     base = scenario.load(path)
@@ -71,7 +72,7 @@ def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress)
         try:
             client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
         except (OSError, TimeoutError) as exc:
-            from .errors import ScenarioError
+            from ..engine.errors import ScenarioError
 
             raise ScenarioError(
                 "--scheduler", [f"{scheduler!r}: no Dask scheduler answers there ({exc})"]
@@ -96,7 +97,7 @@ def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress)
         if cluster is not None:
             cluster.close()
             # workers stopped in the middle of a case could not clean up: their processes are gone now
-            from .runfolder import remove_dead_extractions
+            from ..engine.runfolder import remove_dead_extractions
 
             remove_dead_extractions()
 
@@ -116,7 +117,7 @@ def _gather_rows(client, todo: list, p: dict, progress, task: tuple):
     """
     from dask.distributed import KilledWorker, wait
 
-    from .runfolder import checkpoint
+    from ..engine.runfolder import checkpoint
 
     state = {"remote": None}
 

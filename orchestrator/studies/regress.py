@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..engine.runfolder import checkpoint
+from ..engine.scenario import Scenario
 from . import cosim, reference
-from .runfolder import checkpoint
-from .scenario import Scenario
 
 VARIABLES = ("plant.z_s", "plant.zddot_s", "plant.P", "controller.u")
 

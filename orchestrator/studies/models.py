@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..controller.params import ControllerGains, table2
-from ..fmus.plant import PlantParams
-from ..fmus.road import RoadParams
-from ..fmus.validation import ParameterError
-from ..fmus.valve import ValveParams
+from ...controller.params import ControllerGains, table2
+from ...fmus.plant import PlantParams
+from ...fmus.road import RoadParams
+from ...fmus.validation import ParameterError
+from ...fmus.valve import ValveParams
 
 PARAMS = {
     "PneumaticQuarterCar": PlantParams,

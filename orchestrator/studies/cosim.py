@@ -1,4 +1,4 @@
-"""pneucosim's co-simulation runs: the generic engine (``engine.py``) with what pneucosim knows of its own
+"""pneucosim's co-simulation runs: the generic engine (``engine/cosimulation.py``) with what pneucosim knows of its own
 FMUs handed in as its ``Domain``: their parameter classes and Table 2's per-variant defaults (validated
 before anything loads), the build before a run, the controller's event counters, the kernels' versions.
 
@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import domain, engine, models
-from .engine import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
-from .scenario import Scenario
-from .system import SystemDescription
+from ..engine import cosimulation as engine
+from ..engine import domain
+from ..engine.cosimulation import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
+from ..engine.scenario import Scenario
+from ..engine.system import SystemDescription
+from . import models
 
 #: the controller's counters (any instance's) -> the event they name
 _COUNTERS = (("ppf_violations", "ppf_bound_violated"), ("guard_active", "thetaG_guard_active"))
@@ -21,7 +23,7 @@ _COUNTERS = (("ppf_violations", "ppf_bound_violated"), ("guard_active", "thetaG_
 
 def prepare_fmus(system: SystemDescription) -> list:
     """Build pneucosim's own FMUs if the system uses them and they are missing or stale."""
-    from ..fmus import builder
+    from ...fmus import builder
 
     if any(c.source.parent == builder.DEFAULT_OUT.resolve() for c in system.components):
         return builder.ensure_built()[1]
@@ -64,7 +66,7 @@ class PneucosimDomain(domain.Domain):
     def versions(self):
         import scipy
 
-        from ..fmus import native
+        from ...fmus import native
 
         # this process's model kernels (the reference, in-process runs); each FMU loads those it bundles
         out = {"scipy": scipy.__version__, "kernels": native.describe()}

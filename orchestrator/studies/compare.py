@@ -11,9 +11,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..engine.runfolder import checkpoint
+from ..engine.scenario import Scenario
 from . import cosim, metrics, report
-from .runfolder import checkpoint
-from .scenario import Scenario
 
 #: the paper's five (its claims are about these)
 PAPER_VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
@@ -71,7 +71,7 @@ def _reductions(results: dict):
 
 def tuned_scenario(sc: Scenario, tuned: Path, controller: str = "controller") -> Scenario:
     """``sc`` with the controller parameters of the scenario file ``tuned`` (a ``pneucosim tune`` result)."""
-    from . import scenario
+    from ..engine import scenario
 
     params = {k: dict(v) for k, v in sc.parameters.items()}
     params[controller] = {**params.get(controller, {}), **scenario.load(tuned).parameters.get(controller, {})}
@@ -291,7 +291,7 @@ def render_readme(text: str, result: dict) -> str:
     """``text`` with the scenario's generated comparison block replaced."""
     begin, end = f"<!-- compare:{result['scenario']}:begin -->", f"<!-- compare:{result['scenario']}:end -->"
     if begin not in text or end not in text:
-        from .errors import ScenarioError
+        from ..engine.errors import ScenarioError
 
         raise ScenarioError("--readme", [f"no {begin} ... {end} block to update"])
     head, rest = text.split(begin, 1)

@@ -116,7 +116,8 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) 
     """Tune; write the results into ``out_dir``; return the summary (``tuning.json``)."""
     from scipy.optimize import differential_evolution
 
-    from . import cosim, scenario
+    from ..engine import scenario
+    from . import cosim
 
     out_dir = Path(out_dir)
     p = scenario_payload(t.base)

@@ -1,6 +1,6 @@
 """Co-simulation against the monolithic reference for every shipped scenario, as shipped.
 
-    python -m pneucosim.orchestrator.agreement [docs/results.md]      # from the repository root
+    python -m pneucosim.orchestrator.studies.agreement [docs/results.md]      # from the repository root
 
 runs each ``scenarios/*.toml`` (sweeps apart) once as a co-simulation with its own master configuration and
 once as the reference, and rewrites the ``<!-- agreement:begin -->`` ... ``<!-- agreement:end -->`` block of
@@ -24,7 +24,8 @@ def shipped(root: Path) -> list[Path]:
 
 def measure(path: Path) -> dict:
     """One scenario: its master configuration, co-simulation and reference RMS body acceleration."""
-    from . import cosim, metrics, reference, scenario
+    from ..engine import scenario
+    from . import cosim, metrics, reference
 
     sc = scenario.load(path)
     co, ref = cosim.simulate(sc), reference.simulate(sc)

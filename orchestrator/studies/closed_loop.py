@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import controller as ctl
-from ..controller import core
-from ..fmus import native, plant, road, valve
+from ... import controller as ctl
+from ...controller import core
+from ...fmus import native, plant, road, valve
+from ..engine.errors import ScenarioError
+from ..engine.runfolder import STOP, checkpoint
+from ..engine.scenario import Scenario
 from .cosim import load_system
-from .errors import ScenarioError
-from .runfolder import STOP, checkpoint
-from .scenario import Scenario
 
 ROLES = {
     "PneumaticQuarterCar": "plant",
@@ -84,7 +84,7 @@ class ClosedLoop:
         """DOP853 in the compiled kernels (``kernels.c``: scipy's DOP853 and solve_ivp's ``t_eval`` loop over
         the compiled right-hand side): ``(ts, Xs, error)``; only where ``native``. ``stop()`` returning True
         ends it early (polled every 64 steps), with an error that says so."""
-        from ..fmus.native import dop853_tableau as dop
+        from ...fmus.native import dop853_tableau as dop
 
         _, code, parr, varr, garr = self._native
         lib = native.library()

@@ -20,9 +20,9 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
+from ..engine.scenario import Scenario
+from ..engine.ssd_write import write_ssd
 from .cosim import load_system
-from .scenario import Scenario
-from .ssd_write import write_ssd
 
 
 def _bindings(params: dict, mds: dict) -> tuple[dict, list[str]]:

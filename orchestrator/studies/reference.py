@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fmus import road  # noqa: F401 (reference.road: the road parameters, for callers)
+from ...fmus import road  # noqa: F401 (reference.road: the road parameters, for callers)
+from ..engine.runfolder import write_json
+from ..engine.scenario import Scenario
 from .closed_loop import ROLES, ClosedLoop, Stopped, build  # noqa: F401 (this module's interface)
 from .cosim import RunResult, versions
-from .runfolder import write_json
-from .scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -154,7 +154,7 @@ def _solve_ivp(loop: ClosedLoop, scenario: Scenario, X0, t_eval, tolerances: Tol
 
 def write_csv(path: Path, signals: dict, names) -> None:
     """A results CSV like the recorder's (the same writer)."""
-    from .recorder import csv_header, csv_rows
+    from ..engine.recorder import csv_header, csv_rows
 
     cols = [signals["time"]] + [signals[n] for n in names]
     with open(path, "w") as f:
