@@ -23,7 +23,7 @@ build: $(STAMP)
 demo: build
 	$(BIN)/pneucosim run scenarios/paper-sine.toml --out runs/demo/paper-sine --overwrite
 	$(BIN)/pneucosim compare scenarios/paper-sine.toml --tuned scenarios/paper-sine-tuned.toml --out runs/demo/comparison --overwrite --quiet
-	@echo "report: runs/demo/paper-sine/report.md; the five controllers compared: runs/demo/comparison/comparison.md"
+	@echo "report: runs/demo/paper-sine/report.md; every controller compared: runs/demo/comparison/comparison.md"
 
 test: $(STAMP)
 	$(BIN)/ruff check fmus controller orchestrator tests benchmarks

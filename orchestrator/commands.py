@@ -218,11 +218,16 @@ def cmd_compare(args) -> int:
             f"{compare.AGREEMENT_LIMIT:g} %): the coupling shapes this result (see docs/coupling.md)",
             file=sys.stderr,
         )
+    for v, m in result["variants"].items():
+        if not m["complete"]:  # a variant whose loop breaks down is a result of the comparison, said loudly
+            first = (m.get("error") or "").splitlines()[0] if m.get("error") else "incomplete"
+            print(f"pneucosim: warning: {v}: its co-simulation stopped ({first}); its row covers the run up to "
+                  "there and is marked (incomplete)", file=sys.stderr)  # fmt: skip
     print("wrote " + ", ".join(str(f) for f in files[:2]) + f" and {len(files) - 2} figures")
     if args.readme:
         changed = compare.update_readme(Path(args.readme), result)
         print(f"{'updated' if changed else 'unchanged'}: {args.readme}")
-    return 0 if all(m["complete"] for m in result["variants"].values()) else EXIT_FAILED
+    return 0
 
 
 def cmd_check(args) -> int:

@@ -190,3 +190,19 @@ def test_ctrl_c_stops_at_a_communication_point_and_keeps_results(tmp_path):
     assert meta["run"]["complete"] is False
     res = read_csv(out / "results.csv")
     assert 1 < len(res) < 10001
+
+
+def test_compare_with_a_variant_that_stops_is_a_comparison_and_says_so(tmp_path, capsys):
+    """Back-CFC exhausts the bellow at paper-sine's 1 ms (docs/results.md): its row is marked, a warning
+    names the fault, and the command's result (the comparison) is written: exit 0."""
+    from pneucosim.orchestrator.cli import main
+
+    out = tmp_path / "cmp"
+    code = main(["compare", str(PAPER), "--variants", "passive,back_cfc", "--no-reference", "--out", str(out),
+                 "--quiet"])  # fmt: skip
+    captured = capsys.readouterr()
+    assert code == 0
+    assert (
+        "warning: back_cfc: its co-simulation stopped (plant: fmi2DoStep returned fmi2Discard" in captured.err
+    )
+    assert "| Back-CFC (incomplete) |" in (out / "comparison.md").read_text()
