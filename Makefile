@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 
 LOCK    := constraints.txt
 
-.PHONY: demo test build baseline clean lock
+.PHONY: demo test quick build native baseline clean lock tools
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -20,15 +20,35 @@ $(STAMP): $(BIN)/python pyproject.toml $(LOCK)
 build: $(STAMP)
 	$(BIN)/pneucosim build
 
+# the native C FMUs (no Python at run time): fmus/build/native/, linux64 and (with mingw-w64) win64 binaries
+native: $(STAMP)
+	$(BIN)/pneucosim build --native
+
+# what the tests of other platforms need from Debian, where it can be had: mingw-w64 (the win64 binaries) and
+# Wine (to run them). Without root or apt-get the tests that need them say so and are skipped.
+tools:
+	@if command -v x86_64-w64-mingw32-gcc >/dev/null && { command -v wine64 >/dev/null || [ -x /usr/lib/wine/wine64 ]; }; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	  echo "installing mingw-w64 and wine64 (Debian packages) for the win64 tests"; \
+	  { apt-get install -y -qq gcc-mingw-w64-x86-64 wine64 >/dev/null 2>&1 || \
+	    { apt-get update -qq >/dev/null 2>&1 && apt-get install -y -qq gcc-mingw-w64-x86-64 wine64 >/dev/null 2>&1; }; } || \
+	  echo "warning: could not install mingw-w64 and wine64: the win64 tests will be skipped"; \
+	else echo "note: no mingw-w64 or Wine here (and no root to install them): the win64 tests will be skipped"; fi
+
 demo: build
 	$(BIN)/pneucosim run scenarios/paper-sine.toml --out runs/demo/paper-sine --overwrite
 	$(BIN)/pneucosim compare scenarios/paper-sine.toml --tuned scenarios/paper-sine-tuned.toml --out runs/demo/comparison --overwrite --quiet
 	@echo "report: runs/demo/paper-sine/report.md; every controller compared: runs/demo/comparison/comparison.md"
 
-test: $(STAMP)
+test: $(STAMP) tools
 	$(BIN)/ruff check fmus controller orchestrator tests benchmarks
 	$(BIN)/ruff format --check fmus controller orchestrator tests benchmarks
 	$(BIN)/python -m pytest -q
+
+# the edit loop: the unit tests of every floor, no real FMU runs, no clean hosts, no studies (about a minute)
+quick: $(STAMP)
+	$(BIN)/ruff check fmus controller orchestrator tests benchmarks
+	$(BIN)/python -m pytest -q -m "not integration and not slow"
 
 # refresh the committed regression baseline on purpose (then commit tests/data with a reason)
 baseline: $(STAMP)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from ..fmus.validation import ParameterError, check_fields, param, require
 
@@ -85,67 +86,67 @@ class ControllerGains:
         '(the nominal mass: the default), "plant" = the plant\'s x5 (formed with the true mass)',
     )
 
+    _POSITIVE: ClassVar[tuple] = (
+        "k1",
+        "k2",
+        "k3",
+        "a1",
+        "a2",
+        "a3",
+        "rho_m",
+        "varsigma2",
+        "varsigma3",
+        "lambda_0",
+        "lambda_inf",
+        "gamma",
+        "tau_min",
+        "tau_max",
+        "s_x1",
+        "s_x2",
+        "s_x5",
+        "guard_fraction",
+        "ppf_margin",
+        "m_s0",
+        "m_u",
+        "z_as0",
+        "R",
+        "T",
+        "q_as",
+        "A_as",
+        "valve_u_L",
+        "valve_k_a",
+        "valve_k_b",
+    )
+    _NONNEG: ClassVar[tuple] = (
+        "varpi1",
+        "varpi2",
+        "varpi3",
+        "varsigmaG",
+        "omega2",
+        "omega3",
+        "omegaG",
+        "k_s",
+        "c_a",
+        "k_st",
+        "c_at",
+        "g",
+        "P_atm",
+        "valve_q_a",
+        "valve_q_b",
+    )
+    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/layout.py)
+    RULES: ClassVar[dict] = {
+        **{name: ("pos",) for name in _POSITIVE},
+        **{name: ("nonneg",) for name in _NONNEG},
+        "variant": ("choice", VARIANTS),
+        "x5_source": ("choice", X5_SOURCES),
+        "o_m": ("range", 0.0, 1.0),
+        "kappa": ("range", 1.0, 2.0),
+        "max_internal_step": ("open", 0.0, 1.0),
+    }
+
     def __post_init__(self):
-        positive = (
-            "k1",
-            "k2",
-            "k3",
-            "a1",
-            "a2",
-            "a3",
-            "rho_m",
-            "varsigma2",
-            "varsigma3",
-            "lambda_0",
-            "lambda_inf",
-            "gamma",
-            "tau_min",
-            "tau_max",
-            "s_x1",
-            "s_x2",
-            "s_x5",
-            "guard_fraction",
-            "ppf_margin",
-            "m_s0",
-            "m_u",
-            "z_as0",
-            "R",
-            "T",
-            "q_as",
-            "A_as",
-            "valve_u_L",
-            "valve_k_a",
-            "valve_k_b",
-        )
-        nonneg = (
-            "varpi1",
-            "varpi2",
-            "varpi3",
-            "varsigmaG",
-            "omega2",
-            "omega3",
-            "omegaG",
-            "k_s",
-            "c_a",
-            "k_st",
-            "c_at",
-            "g",
-            "P_atm",
-            "valve_q_a",
-            "valve_q_b",
-        )
-        rules = {name: ("pos",) for name in positive}
-        rules.update({name: ("nonneg",) for name in nonneg})
-        rules.update(
-            {
-                "variant": ("choice", VARIANTS),
-                "x5_source": ("choice", X5_SOURCES),
-                "o_m": ("range", 0.0, 1.0),
-                "kappa": ("range", 1.0, 2.0),
-                "max_internal_step": ("open", 0.0, 1.0),
-            }
-        )
-        check_fields(self, rules)
+        check_fields(self, self.RULES)
         problems = []
         require(
             problems,

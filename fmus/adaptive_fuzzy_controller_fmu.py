@@ -3,6 +3,7 @@
 import dataclasses
 
 from .. import controller
+from . import native
 from .slavebase import PneucosimSlave
 
 #: the nominal car's bellow pressure at rest (MODEL.md): the start value of the input ``P``
@@ -12,6 +13,7 @@ P_EQUILIBRIUM = 101325.0 + 550.0 * 9.81 / 0.0047
 class AdaptiveFuzzyController(PneucosimSlave):
     """Adaptive fuzzy output-feedback controller (observer, PPF, command filters) and the paper's baselines."""
 
+    KERNELS = native
     PARAMS = controller.ControllerGains
     INPUTS = {
         "z_s": (0.0, "measured body displacement, the only input of the proposed controller [m]"),

@@ -54,13 +54,17 @@ from .variables import Boolean, Integer, Real, String
 
 #: the slave module pythonfmu imports. Its loader also re-runs this file in the module's namespace at every
 #: fmi2Instantiate and then releases one reference to that namespace too many (it decrefs the borrowed result of
-#: PyModule_GetDict): the namespace would be freed at the second instance. Each run keeps one function, which
-#: holds one reference to the namespace, so every instantiation leaves the count where it was.
+#: PyModule_GetDict). Each run therefore adds one reference, held by nothing: the count stays at or above the
+#: number of referrers, and the namespace lives to the end of the process (one dict per FMU, never freed).
+#: A holder object instead (a function appended to a list, as before) gave the count back when the holders were
+#: released at exit, which freed the live namespace: glibc's "corrupted double-linked list" abort.
 SLAVE_MODULE = '''"""pythonfmu entry point of FMU {model} (pneucosim build {tag})."""
+
+import ctypes
 
 from {pkg}.{wrapper} import {model}  # noqa: F401
 
-globals().setdefault("_references_to_this_namespace", []).append(lambda: None)
+ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
 '''
 
 
@@ -96,7 +100,7 @@ CONTROLLER_MODULES = (
     "core",
 )
 _BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py")
-_NATIVE = ("fmus/native/__init__.py", "fmus/native/kernels.c")
+_NATIVE = ("fmus/native/__init__.py", "fmus/native/kernels.c", "fmus/native/layout.h")
 FMUS = (
     FmuSpec(
         "PneumaticQuarterCar",
@@ -105,7 +109,13 @@ FMUS = (
         native=True,
     ),
     FmuSpec("ProportionalValve", "fmus/proportional_valve_fmu.py", _BASE + ("fmus/valve.py",)),
-    FmuSpec("RoadProfile", "fmus/road_profile_fmu.py", _BASE + ("fmus/road.py",), needs=("numpy",)),
+    FmuSpec(
+        "RoadProfile",
+        "fmus/road_profile_fmu.py",
+        _BASE + _NATIVE + ("fmus/road.py",),
+        native=True,
+        needs=("numpy",),
+    ),
     FmuSpec(
         "AdaptiveFuzzyController",
         "fmus/adaptive_fuzzy_controller_fmu.py",

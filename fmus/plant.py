@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from . import native
 from .integrators import rk4, substeps
@@ -64,35 +65,35 @@ class PlantParams:
     P_init: float = param(1.0e5, 'initial absolute pressure when pressure_init = "absolute" [Pa]')
     max_internal_step: float = param(2.5e-4, "largest RK4 sub-step inside one communication step [s]")
 
+    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/layout.py)
+    RULES: ClassVar[dict] = {
+        "m_s0": ("pos",),
+        "dm_s": ("nonneg",),
+        "omega_m": ("nonneg",),
+        "m_u": ("pos",),
+        "k_s": ("nonneg",),
+        "c_a": ("nonneg",),
+        "k_st": ("pos",),
+        "c_at": ("nonneg",),
+        "z_M": ("pos",),
+        "z_as0": ("pos",),
+        "A_as": ("pos",),
+        "R": ("pos",),
+        "kappa": ("range", 1.0, 2.0),
+        "T": ("pos",),
+        "g": ("nonneg",),
+        "P_atm": ("pos",),
+        "z_s_init": ("finite",),
+        "zdot_s_init": ("finite",),
+        "z_u_init": ("finite",),
+        "zdot_u_init": ("finite",),
+        "pressure_init": ("choice", PRESSURE_INIT),
+        "P_init": ("pos",),
+        "max_internal_step": ("open", 0.0, 1.0),
+    }
+
     def __post_init__(self):
-        check_fields(
-            self,
-            {
-                "m_s0": ("pos",),
-                "dm_s": ("nonneg",),
-                "omega_m": ("nonneg",),
-                "m_u": ("pos",),
-                "k_s": ("nonneg",),
-                "c_a": ("nonneg",),
-                "k_st": ("pos",),
-                "c_at": ("nonneg",),
-                "z_M": ("pos",),
-                "z_as0": ("pos",),
-                "A_as": ("pos",),
-                "R": ("pos",),
-                "kappa": ("range", 1.0, 2.0),
-                "T": ("pos",),
-                "g": ("nonneg",),
-                "P_atm": ("pos",),
-                "z_s_init": ("finite",),
-                "zdot_s_init": ("finite",),
-                "z_u_init": ("finite",),
-                "zdot_u_init": ("finite",),
-                "pressure_init": ("choice", PRESSURE_INIT),
-                "P_init": ("pos",),
-                "max_internal_step": ("open", 0.0, 1.0),
-            },
-        )
+        check_fields(self, self.RULES)
         problems = []
         require(
             problems,

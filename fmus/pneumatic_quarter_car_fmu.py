@@ -1,12 +1,13 @@
 """FMU ``PneumaticQuarterCar``: the quarter car with the thermodynamic air bellow (``fmus/plant.py``)."""
 
-from . import plant
+from . import native, plant
 from .slavebase import PneucosimSlave
 
 
 class PneumaticQuarterCar(PneucosimSlave):
     """Quarter car with a thermodynamic air bellow, eq. (11) as read by MODEL.md; RK4 sub-steps."""
 
+    KERNELS = native
     PARAMS = plant.PlantParams
     INPUTS = {
         "mdot": (0.0, "air mass flow into the bellow [kg/s]"),

@@ -4,15 +4,22 @@ Each profile gives ``z_r(t)`` [m] and ``zdot_r(t)`` [m/s]. ISO 8608 roads are a 
 class's displacement PSD ``G_d(n) = G_d(n0) * (n/n0)**-2`` (n0 = 0.1 cycle/m), amplitudes
 ``sqrt(2*G_d(n_i)*dn)``, spatial frequencies jittered inside equal bins and random phases drawn from a
 seeded generator, so a seed gives the same road on every machine. The profile starts at ``z_r(0) = 0``.
+
+Same bits on every CPU: the harmonics are evaluated one by one with the C library's ``cos`` and ``sin``
+and summed in index order (``_iso_sum`` here, ``pnc_road_iso`` in ``fmus/native/kernels.c``), never with a
+numpy dot product or array ufunc: those go through OpenBLAS kernels and SIMD variants that numpy picks by
+CPU at run time, and round differently on another machine.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from . import native
 from .validation import ParameterError, check_fields, param, require
 
 KINDS = ("sine", "bump", "iso8608", "flat")
@@ -40,24 +47,24 @@ class RoadParams:
     n_min: float = param(0.011, "lowest spatial frequency of an ISO 8608 road [cycle/m]")
     n_max: float = param(2.83, "highest spatial frequency of an ISO 8608 road [cycle/m]")
 
+    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/layout.py)
+    RULES: ClassVar[dict] = {
+        "kind": ("choice", KINDS),
+        "amplitude": ("finite",),
+        "frequency": ("nonneg",),
+        "bump_height": ("finite",),
+        "bump_length": ("pos",),
+        "bump_start": ("nonneg",),
+        "speed": ("pos",),
+        "iso_class": ("choice", tuple(ISO8608_GD0)),
+        "seed": ("range", 0, 2**63 - 1),
+        "n_harmonics": ("range", 1, 100000),
+        "n_min": ("pos",),
+        "n_max": ("pos",),
+    }
+
     def __post_init__(self):
-        check_fields(
-            self,
-            {
-                "kind": ("choice", KINDS),
-                "amplitude": ("finite",),
-                "frequency": ("nonneg",),
-                "bump_height": ("finite",),
-                "bump_length": ("pos",),
-                "bump_start": ("nonneg",),
-                "speed": ("pos",),
-                "iso_class": ("choice", tuple(ISO8608_GD0)),
-                "seed": ("range", 0, 2**63 - 1),
-                "n_harmonics": ("range", 1, 100000),
-                "n_min": ("pos",),
-                "n_max": ("pos",),
-            },
-        )
+        check_fields(self, self.RULES)
         problems = []
         require(
             problems,
@@ -78,6 +85,20 @@ def iso8608_psd(n, iso_class: str):
     return ISO8608_GD0[iso_class] * (np.asarray(n, dtype=float) / ISO8608_N0) ** -2.0
 
 
+def _iso_sum(coef, arg_w, arg_phase, t: float, fn=math.cos) -> float:
+    """``sum coef_i fn(w_i t + phase_i)``, added one term at a time in index order from 0.0, with the C
+    library's ``fn``: the same bits on any CPU. C twin: ``pnc_road_iso`` (cos: its first sum, sin: its second).
+
+    The products and sums of arrays are numpy's, elementwise, each rounded once (no fused multiply-add);
+    ``np.add.accumulate`` adds strictly in order. Not numpy's ``cos`` of an array (SIMD variants chosen by
+    CPU) nor a dot product (BLAS, likewise): the module docstring says why."""
+    arg = arg_w * t + arg_phase
+    terms = np.empty(len(arg) + 1)
+    terms[0] = 0.0
+    terms[1:] = coef * np.fromiter(map(fn, arg.tolist()), float, len(arg))
+    return float(np.add.accumulate(terms)[-1])
+
+
 class Road:
     """A road profile, ready to evaluate; ISO 8608 harmonics are drawn once, here.
 
@@ -89,14 +110,28 @@ class Road:
     def __init__(self, p: RoadParams):
         self.p = p
         if p.kind == "iso8608":
+            # scalar arithmetic on purpose (module docstring): numpy's array power and cos are CPU-dispatched
             rng = np.random.Generator(np.random.PCG64(int(p.seed)))
             n = int(p.n_harmonics)
             dn = (p.n_max - p.n_min) / n
-            freqs = p.n_min + (np.arange(n) + rng.uniform(0.0, 1.0, n)) * dn
-            self._amp = np.sqrt(2.0 * iso8608_psd(freqs, p.iso_class) * dn)
-            self._phase = rng.uniform(0.0, 2.0 * math.pi, n)
-            self._omega = 2.0 * math.pi * freqs * p.speed  # temporal angular frequency [rad/s]
-            self._offset = float(self._amp @ np.cos(self._phase))
+            jitter = rng.uniform(0.0, 1.0, n).tolist()
+            freqs = [p.n_min + (i + jitter[i]) * dn for i in range(n)]
+            gd0 = ISO8608_GD0[p.iso_class]
+            self._amp = [math.sqrt(2.0 * (gd0 * (f / ISO8608_N0) ** -2.0) * dn) for f in freqs]
+            self._phase = rng.uniform(0.0, 2.0 * math.pi, n).tolist()
+            self._omega = [2.0 * math.pi * f * p.speed for f in freqs]  # temporal angular frequency [rad/s]
+            self._amp_omega = [a * w for a, w in zip(self._amp, self._omega)]
+            self._amp, self._amp_omega, self._omega, self._phase = (
+                np.array(v) for v in (self._amp, self._amp_omega, self._omega, self._phase)
+            )
+            self._offset = _iso_sum(self._amp, np.zeros(n), self._phase, 0.0)
+            #: the packed coefficients as the kernel takes them (``pnc_road_iso``)
+            self.iso_packed = native.doubles(
+                np.concatenate(
+                    ([float(n), self._offset], self._amp, self._amp_omega, self._omega, self._phase)
+                )
+            )
+            self._native_z = native.doubles([0.0, 0.0])
 
     def __call__(self, t: float) -> tuple[float, float]:
         """``(z_r, zdot_r)`` at time ``t`` [s]."""
@@ -113,8 +148,11 @@ class Road:
                 1.0 - math.cos(k * s)
             ), 0.5 * p.bump_height * k * p.speed * math.sin(k * s)
         if p.kind == "iso8608":
-            arg = self._omega * t + self._phase
-            z = float(self._amp @ np.cos(arg)) - self._offset
-            zdot = -float((self._amp * self._omega) @ np.sin(arg))
-            return z, zdot
+            lib = native.library()
+            if lib is not None:
+                z = self._native_z
+                lib.pnc_road_iso(self.iso_packed, t, z)
+                return z[0], z[1]
+            z = _iso_sum(self._amp, self._omega, self._phase, t) - self._offset
+            return z, -_iso_sum(self._amp_omega, self._omega, self._phase, t, math.sin)
         return 0.0, 0.0

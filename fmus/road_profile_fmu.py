@@ -1,12 +1,13 @@
 """FMU ``RoadProfile``: sine, cosine bump or ISO 8608 random road (``fmus/road.py``)."""
 
-from . import road
+from . import native, road
 from .slavebase import PneucosimSlave
 
 
 class RoadProfile(PneucosimSlave):
     """Road height under the tire: the paper's sine, a cosine bump or an ISO 8608 random road."""
 
+    KERNELS = native
     PARAMS = road.RoadParams
     INPUTS = {}
     OUTPUTS = {

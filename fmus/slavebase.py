@@ -51,6 +51,8 @@ class PneucosimSlave(Fmi2Slave):
     #: output name -> the inputs it depends on directly (written as ModelStructure dependencies, so that a
     #: master can tell algebraic loops from feedback through states); unlisted outputs depend on no input
     FEEDTHROUGH: dict = {}
+    #: the compiled kernels' module (``fmus/native``) where the FMU bundles them, else None
+    KERNELS = None
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -79,6 +81,10 @@ class PneucosimSlave(Fmi2Slave):
             self._register(
                 Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact, description=doc)
             )
+        if self.KERNELS is not None:
+            # loaded now, while the files of this FMU are where its module was imported from: a host keeps the
+            # module of the first instance, whose extraction folder may be gone when a later one computes
+            self.KERNELS.library()
         self._input_names = tuple(self.INPUTS)
         self._output_names = tuple(self.OUTPUTS)
         self._output_vrs = tuple(self._names.index(n) for n in self._output_names)
@@ -125,6 +131,8 @@ class PneucosimSlave(Fmi2Slave):
         values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self.PARAMS)}
         try:
             self.params = self.PARAMS(**values)
+            if self.KERNELS is not None:  # which path, and so which speed: with logging on, a host sees it
+                self.log(f"{self.instance_name}: kernels {self.KERNELS.describe()}", Fmi2Status.ok)
             self._initialize(self.params)
         except ParameterError as exc:
             for problem in exc.problems:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 from .validation import ParameterError, check_fields, param, require
 
@@ -37,22 +38,22 @@ class ValveParams:
     dP_fade: float = param(1.0e5, "pressure band over which the flow fades to zero at either limit [Pa]")
     tau: float = param(0.0, "spool time constant, 0 = no lag [s]")
 
+    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/layout.py)
+    RULES: ClassVar[dict] = {
+        "u_L": ("pos",),
+        "k_a": ("pos",),
+        "k_b": ("pos",),
+        "q_a": ("nonneg",),
+        "q_b": ("nonneg",),
+        "q_as": ("nonneg",),
+        "P_s": ("pos",),
+        "P_atm": ("pos",),
+        "dP_fade": ("pos",),
+        "tau": ("nonneg",),
+    }
+
     def __post_init__(self):
-        check_fields(
-            self,
-            {
-                "u_L": ("pos",),
-                "k_a": ("pos",),
-                "k_b": ("pos",),
-                "q_a": ("nonneg",),
-                "q_b": ("nonneg",),
-                "q_as": ("nonneg",),
-                "P_s": ("pos",),
-                "P_atm": ("pos",),
-                "dP_fade": ("pos",),
-                "tau": ("nonneg",),
-            },
-        )
+        check_fields(self, self.RULES)
         problems = []
         require(
             problems,

@@ -34,7 +34,17 @@ def _overwrite(p) -> None:
 def _one_scenario(sub) -> None:
     """Build, run and reference: one scenario in this process."""
     p = sub.add_parser("build", help="build the FMUs (default into fmus/build/)")
-    p.add_argument("--out", help="folder for the FMUs")
+    p.add_argument(
+        "--out", help="folder for the FMUs (default fmus/build/, with --native fmus/build/native/)"
+    )
+    p.add_argument(
+        "--native",
+        action="store_true",
+        help="the native C FMUs instead: no Python at run time; linux64 and win64 binaries and sources/",
+    )
+    p.add_argument(
+        "--strict", action="store_true", help="fail where a binary cannot be built (win64 needs mingw-w64)"
+    )
     p.set_defaults(func=c.cmd_build)
 
     p = sub.add_parser("run", help="co-simulate a scenario and write results, metrics and a report")
@@ -142,6 +152,13 @@ def _files(sub) -> None:
     p.add_argument("scenario")
     p.add_argument("--out", required=True, help="the .ssp file to write")
     p.set_defaults(func=c.cmd_export_ssp)
+
+    p = sub.add_parser(
+        "export-fmu", help="write the scenario's system as one container FMU (pneucosim's FMUs as native C)"
+    )
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True, help="the .fmu file to write")
+    p.set_defaults(func=c.cmd_export_fmu)
 
 
 def make_parser() -> argparse.ArgumentParser:

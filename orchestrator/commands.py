@@ -12,9 +12,26 @@ from .engine.runfolder import STOP, RunFolder, check_writable
 
 
 def cmd_build(args) -> int:
-    from ..fmus import builder
+    from ..fmus import builder, native_build
 
-    out = Path(args.out) if args.out else builder.DEFAULT_OUT
+    if args.native:
+        out = Path(args.out).resolve() if args.out else native_build.DEFAULT_OUT
+        check_writable(out, "--out", folder=True)
+        try:
+            built = native_build.build(out, win64=True if args.strict else None)
+        except native_build.NativeBuildError as exc:
+            print(f"pneucosim build: {exc}", file=sys.stderr)
+            return 1
+        for path, platforms in built:
+            print(f"wrote {path} (binaries: {', '.join(platforms) or 'none'}; sources/)")
+        if any("win64" not in platforms for _, platforms in built):
+            print(
+                f"warning: no win64 binaries: {native_build.MINGW} is not on PATH (Debian: apt-get install "
+                "gcc-mingw-w64-x86-64); the FMUs' sources/ still build on Windows",
+                file=sys.stderr,
+            )
+        return 0
+    out = Path(args.out).resolve() if args.out else builder.DEFAULT_OUT  # the build runs from the checkout
     check_writable(out, "--out", folder=True)
     for path in builder.build(out):
         print(f"wrote {path}")
@@ -274,4 +291,33 @@ def cmd_export_ssp(args) -> int:
             "(fmpy and libcosim do)",
             file=sys.stderr,
         )
+    return 0
+
+
+def cmd_export_fmu(args) -> int:
+    from .engine import scenario
+    from .studies import fmu_export
+
+    out = Path(args.out).resolve()
+    check_writable(out, "--out", folder=False)
+    if out.suffix != ".fmu":
+        raise ScenarioError("--out", [f"{args.out!r}: must name an .fmu file"])
+    sc = scenario.load(args.scenario)
+    try:
+        path, python = fmu_export.export(sc, out)
+    except fmu_export.ExportError as exc:
+        print(f"pneucosim export-fmu: {exc}", file=sys.stderr)
+        return 1
+    print(f"wrote {path}")
+    notes = []
+    if sc.extrapolation != "zoh" or sc.extrapolate:
+        notes.append(
+            f"master.extrapolation = {sc.extrapolation!r} stays pneucosim's: the container holds its inputs"
+        )
+    if sc.time_grid != "products":
+        notes.append('the container passes t0 + n*h (pneucosim\'s [master] time = "products")')
+    if python:
+        notes.append(f"{', '.join(python)} embedded as pythonfmu FMUs: the host needs a Python for them")
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     return 0

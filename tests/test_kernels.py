@@ -7,9 +7,7 @@ the FMUs it loads) and compares exactly: no tolerance, since the chattering loop
 from __future__ import annotations
 
 import hashlib
-import json
 import os
-import platform
 import random
 import shutil
 import subprocess
@@ -24,6 +22,8 @@ from pneucosim.controller import core
 from pneucosim.fmus import builder, native, plant, valve
 from pneucosim.orchestrator.engine import scenario
 from pneucosim.orchestrator.studies import metrics, reference
+
+from tests import same_bits
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if not p.name.startswith("sweep-"))
@@ -246,12 +246,10 @@ def test_every_shipped_scenario_is_bit_identical_both_ways(tmp_path):
     different = [sc.name for sc in SHIPPED if csv[sc, "python"] != csv[sc, "native"]]
     assert not different
     assert len(SHIPPED) >= 10
-    # and both are the outputs recorded before the redesign and the kernels, where they were recorded
-    recorded = json.loads((ROOT / "tests" / "data" / "recorded-outputs.json").read_text())
-    here = {"machine": platform.machine(), "system": platform.system(), "libc": list(platform.libc_ver())}
-    if here == recorded["platform"]:
+    # and both are the recorded outputs, wherever the one platform dependency (glibc's libm) is the same
+    if same_bits.platform_gap() is None:
         now = {sc.stem: hashlib.sha256(csv[sc, "native"]).hexdigest() for sc in SHIPPED}
-        moved = [k for k, sha in recorded["results_csv_sha256"].items() if now.get(k) != sha]
+        moved = [k for k, sha in same_bits.recorded()["results_csv_sha256"].items() if now.get(k) != sha]
         assert not moved, f"results.csv differs from the recorded outputs: {moved}"
 
 
@@ -280,10 +278,10 @@ def test_the_kernel_mode_is_checked_before_any_work(tmp_path):
 def test_fmus_bundle_the_kernels_for_this_platform(fmu_dir):
     import zipfile
 
-    for model, expect in (
+    for model, expect in (  # every FMU: the valve's equations are simple enough for Python
         ("AdaptiveFuzzyController", True),
         ("PneumaticQuarterCar", True),
-        ("RoadProfile", False),
+        ("RoadProfile", True),  # its ISO 8608 sums (pnc_road_iso)
     ):
         names = zipfile.ZipFile(fmu_dir / f"{model}.fmu").namelist()
         libs = [n for n in names if f"/fmus/native/{native.platform_tag()}/{native.library_name()}" in n]

@@ -13,7 +13,9 @@ PURE = sorted(
     [
         p
         for p in (ROOT / "fmus").glob("*.py")
-        if not p.name.endswith("_fmu.py") and p.name not in ("slavebase.py", "builder.py", "documentation.py")
+        if not p.name.endswith("_fmu.py")
+        and p.name
+        not in ("slavebase.py", "builder.py", "documentation.py", "layout.py", "native_build.py", "units.py")
     ]
     + list((ROOT / "controller").glob("*.py"))
 )
@@ -113,7 +115,15 @@ def test_fmu_scripts_and_classes_are_unique():
 FLOORS = {
     "kernel": ["fmus/__init__.py", "fmus/validation.py", "fmus/integrators.py", "fmus/native/*.py"],
     "models": ["fmus/plant.py", "fmus/valve.py", "fmus/road.py", "controller/*.py"],
-    "wrappers": ["fmus/slavebase.py", "fmus/*_fmu.py", "fmus/builder.py", "fmus/documentation.py"],
+    "wrappers": [
+        "fmus/slavebase.py",
+        "fmus/*_fmu.py",
+        "fmus/builder.py",
+        "fmus/documentation.py",
+        "fmus/layout.py",  # the C layout of both kinds of FMU, from the models and the wrappers
+        "fmus/native_build.py",  # the native FMUs
+        "fmus/units.py",  # the units of the model descriptions
+    ],
     "engine": ["orchestrator/__init__.py", "orchestrator/engine/*.py"],
     "studies": ["orchestrator/studies/*.py"],
     "cli": ["orchestrator/*.py"],  # what is left at the top of orchestrator/: cli.py and its commands

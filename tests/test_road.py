@@ -36,7 +36,11 @@ def test_iso8608_psd_matches_class(iso_class):
     r = road.Road(p)
     fs = 200.0  # [Hz]; spatial sampling dx = speed/fs
     t = np.arange(0, 600.0, 1 / fs)
-    z = np.array([r(ti)[0] for ti in t[::1]])
+    # the profile's own harmonics summed as arrays (120 000 samples; the road sums term by term, far slower),
+    # and the road itself at a few samples of them
+    z = np.cos(np.outer(t, r._omega) + r._phase) @ r._amp - r._offset
+    for i in (0, 1, 4567, len(t) - 1):
+        assert r(t[i])[0] == pytest.approx(z[i], abs=1e-12)
     dx = speed / fs
     n, G = welch(z, fs=1 / dx, nperseg=8192)
     band = (n > 0.05) & (n < 2.0)

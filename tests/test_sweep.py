@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from pneucosim.orchestrator.cli import main
 from pneucosim.orchestrator.studies import sweep as sw
 
+from tests import same_bits
 from tests.test_fuzz import CASES, _check, to_toml
 
 pytestmark = pytest.mark.integration
@@ -147,36 +148,13 @@ def test_sweep_files_fuzzed(sweep_dir, text):
     _check(sweep_dir, text)
 
 
-def _sweep_digest(path: Path) -> str:
-    """sha256 of ``sweep.csv`` without its ``wall_time`` column (the only one that varies run to run)."""
-    import csv
-    import hashlib
-    import io
-
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    i = rows[0].index("wall_time")
-    out = io.StringIO()
-    writer = csv.writer(out, lineterminator="\n")
-    for r in rows:
-        writer.writerow(r[:i] + r[i + 1 :])
-    return hashlib.sha256(out.getvalue().encode()).hexdigest()
-
-
 @pytest.mark.integration
 def test_the_shipped_sweep_gives_the_recorded_table(tmp_path):
     """``pneucosim sweep scenarios/sweep-mass-road.toml`` on 2 workers: the table recorded before the sweep
     module was split (where it was recorded), and every case ok."""
-    import json
-    import platform
-
     out = tmp_path / "sweep"
     assert main(["sweep", str(ROOT / "scenarios" / "sweep-mass-road.toml"), "--out", str(out), "--workers", "2",
                  "--quiet"]) == 0  # fmt: skip
-    recorded = json.loads((ROOT / "tests" / "data" / "recorded-outputs.json").read_text())
-    here = {"machine": platform.machine(), "system": platform.system(), "libc": list(platform.libc_ver())}
-    if here == recorded["platform"]:
-        assert (
-            _sweep_digest(out / "sweep.csv")
-            == recorded["sweep_csv_sha256_without_wall_time"]["sweep-mass-road"]
-        )
+    if same_bits.platform_gap() is None:
+        want = same_bits.recorded()["sweep_csv_sha256_without_wall_time"]["sweep-mass-road"]
+        assert same_bits.sweep_digest(out / "sweep.csv") == want

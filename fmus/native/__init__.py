@@ -36,6 +36,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "kernels.c"
+#: every file the library is compiled from (kernels.c includes the generated layout.h)
+SOURCES = (SOURCE, HERE / "layout.h")
 #: no fused multiply-add, no reassociation: the C arithmetic is the Python arithmetic
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 MODES = ("auto", "native", "python")
@@ -58,7 +60,7 @@ def platform_tag() -> str:
 
 
 def source_hash() -> str:
-    h = hashlib.sha256(SOURCE.read_bytes())
+    h = hashlib.sha256(b"".join(f.read_bytes() for f in SOURCES))
     h.update(" ".join(CFLAGS).encode())
     return h.hexdigest()[:16]
 
@@ -123,6 +125,7 @@ def _load(path: Path):
         "pnc_controller_outputs": (i, p, p, p, d, p),
         "pnc_controller_flags": (i, p, p, p, d, p),
         "pnc_plant_advance": (p, d, p, d, p),
+        "pnc_road_iso": (p, d, p),
         "pnc_loop_rhs": (i, p, p, p, d, p, d, d, p),
         "pnc_reference_dop853": (
             (i, p, p, p, i, p, ROAD_CALLBACK, p, i, d, d, p, d, p, d, i, p, p, p, p, POLL_CALLBACK)

@@ -6,11 +6,13 @@
  * -ffp-contract=off (no fused multiply-add) and without -ffast-math (no reassociation). exp, log, sin, erf
  * and sqrt are the C library's, which CPython's math module calls too.
  *
- * Parameters arrive as flat arrays of doubles in the order of the Python dataclass fields (the loader in
- * __init__.py checks the sizes against pnc_*_size()). Every function returns 0 on success; a nonzero code
+ * Parameters arrive as flat arrays of doubles in the order of the Python dataclass fields: the structs are
+ * generated from the dataclasses into layout.h (fmus/layout.py), and the loader in __init__.py checks the
+ * sizes against pnc_*_size(). Every function returns 0 on success; a nonzero code
  * asks the caller to redo the step in Python, which raises the exception with its full message.
  */
 #include <math.h>
+#include <stddef.h>
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846 /* the double of Python's math.pi */
@@ -18,30 +20,12 @@
 
 /* ---- parameters ---------------------------------------------------------------------------------- */
 
-typedef struct { /* controller/params.py ControllerGains, numeric fields in order, then two properties */
-    double k1, k2, k3, a1, a2, a3, varpi1, varpi2, varpi3, rho_m, o_m, varsigma2, varsigma3, varsigmaG;
-    double omega2, omega3, omegaG, lambda_0, lambda_inf, gamma, tau_min, tau_max, s_x1, s_x2, s_x5;
-    double guard_fraction, ppf_margin, m_s0, m_u, k_s, c_a, k_st, c_at, z_as0, kappa, R, T, q_as, g;
-    double P_atm, A_as, lqr_k1, lqr_k2, lqr_k3, lqr_k4, lqr_k5, lqr_k6;
-    double valve_u_L, valve_k_a, valve_k_b, valve_q_a, valve_q_b;
-    double max_internal_step;
-    double g3_nominal, ppf_offset, x5_from_pressure;
-} Gains;
-
-typedef struct { /* fmus/plant.py PlantParams, numeric fields in order (pressure_init left out) */
-    double m_s0, dm_s, omega_m, m_u, k_s, c_a, k_st, c_at, z_M, z_as0, A_as, R, kappa, T, g, P_atm;
-    double z_s_init, zdot_s_init, z_u_init, zdot_u_init, P_init, max_internal_step;
-} Plant;
-
-typedef struct { /* fmus/valve.py ValveParams, in order */
-    double u_L, k_a, k_b, q_a, q_b, q_as, P_s, P_atm, dP_fade, tau;
-} Valve;
+#include "layout.h" /* the parameter structs and variant codes, generated from the Python dataclasses */
 
 int pnc_gains_size(void) { return (int)(sizeof(Gains) / sizeof(double)); }
 int pnc_plant_size(void) { return (int)(sizeof(Plant) / sizeof(double)); }
 int pnc_valve_size(void) { return (int)(sizeof(Valve) / sizeof(double)); }
 
-enum { PROPOSED = 0, PASSIVE = 1, BACKSTEPPING = 2, BACK_CFC = 3, BACK_PPF = 4, LQR = 5 };
 enum { NEWTON = 12 }; /* controller/lqr.py NEWTON */
 enum { N_PROPOSED = 51, N_CFC = 7, N_LQR = 1, MAX_STATES = 51 };
 
@@ -484,37 +468,59 @@ static int plant_rhs(double t, const double *x, const double *u, const Plant *p,
     return 0;
 }
 
-/* integrators.rk4 of plant.rhs over dt in substeps(dt, max_internal_step) steps; x replaced */
-int pnc_plant_advance(const double *pp, double t, double *x, double dt, const double *u)
+/* integrators.rk4 of plant.rhs over dt in substeps(dt, max_internal_step) steps; x replaced. Where a stage
+ * fails (1: the bellow collapsed; 2: the step cannot be divided), fail_t and fail_x (when not NULL) get the
+ * stage's time and state, which plant.rhs names in its message. */
+static int plant_advance(const Plant *p, double t, double *x, double dt, const double *u, double *fail_t,
+                         double *fail_x)
 {
-    const Plant *p = (const Plant *)pp;
     int n = substeps(dt, p->max_internal_step);
-    if (n < 0) return 1;
+    if (n < 0) return 2;
     double h = dt / n, hh = 0.5 * h, h6 = h / 6.0;
     double k1[5], k2[5], k3[5], k4[5], xs[5];
+    const double *stage = x;
+    double ts = t;
     for (int i = 0; i < n; i++) {
         double ti = t + i * h;
-        if (plant_rhs(ti, x, u, p, k1)) return 1;
+        stage = x, ts = ti;
+        if (plant_rhs(ti, x, u, p, k1)) goto failed;
         for (int j = 0; j < 5; j++) xs[j] = x[j] + hh * k1[j];
-        if (plant_rhs(ti + hh, xs, u, p, k2)) return 1;
+        stage = xs, ts = ti + hh;
+        if (plant_rhs(ti + hh, xs, u, p, k2)) goto failed;
         for (int j = 0; j < 5; j++) xs[j] = x[j] + hh * k2[j];
-        if (plant_rhs(ti + hh, xs, u, p, k3)) return 1;
+        if (plant_rhs(ti + hh, xs, u, p, k3)) goto failed;
         for (int j = 0; j < 5; j++) xs[j] = x[j] + h * k3[j];
-        if (plant_rhs(ti + h, xs, u, p, k4)) return 1;
+        ts = ti + h;
+        if (plant_rhs(ti + h, xs, u, p, k4)) goto failed;
         for (int j = 0; j < 5; j++) x[j] = x[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
     }
     return 0;
+failed:
+    if (fail_t) *fail_t = ts;
+    if (fail_x)
+        for (int j = 0; j < 5; j++) fail_x[j] = stage[j];
+    return 1;
+}
+
+int pnc_plant_advance(const double *pp, double t, double *x, double dt, const double *u)
+{
+    return plant_advance((const Plant *)pp, t, x, dt, u, NULL, NULL) != 0;
 }
 
 /* ---- fmus/valve.py -------------------------------------------------------------------------------- */
 
+/* valve.dead_zone, eq. (6) */
+static double dead_zone(double u, const Valve *p)
+{
+    if (u >= p->q_a) return p->k_a * (u - p->q_a);
+    if (u <= -p->q_b) return p->k_b * (u + p->q_b);
+    return 0.0;
+}
+
+/* valve.applied_voltage: sat(DZ(u)), eq. (2) and (6) */
 static double applied_voltage(double u, const Valve *p)
 {
-    double dz;
-    if (u >= p->q_a) dz = p->k_a * (u - p->q_a);
-    else if (u <= -p->q_b) dz = p->k_b * (u + p->q_b);
-    else dz = 0.0;
-    return p->u_L * erf(sqrt(M_PI) * dz / (2.0 * p->u_L));
+    return p->u_L * erf(sqrt(M_PI) * dead_zone(u, p) / (2.0 * p->u_L));
 }
 
 static double mass_flow(double v, double P, const Valve *p)
@@ -572,7 +578,28 @@ int pnc_loop_rhs(int variant, const double *pp, const double *vp, const double *
  * with solve_ivp at rounding level, not bit for bit. */
 
 enum { RK_STAGES = 12, RK_EXTENDED = 16, RK_POWER = 7, MAX_X = 64 };
-enum { ROAD_FLAT = 0, ROAD_SINE = 1, ROAD_BUMP = 2, ROAD_CALLBACK = 3 };
+enum { ROAD_FLAT = 0, ROAD_SINE = 1, ROAD_BUMP = 2, ROAD_CALLBACK = 3, ROAD_ISO = 4 };
+
+/* fmus/road.py _iso_sum and _iso_sum_sin: an ISO 8608 road at t from its packed coefficients
+ * [n, offset, amp[n], amp*omega[n], omega[n], phase[n]]. Each sum runs in index order, one term at a
+ * time, as the Python loops do: no reduction whose order a compiler or a CPU could choose. The two sums
+ * are separate loops so that cos and sin are the C library's cos and sin, as Python's math module calls. */
+int pnc_road_iso(const double *packed, double t, double *z)
+{
+    int n = (int)packed[0];
+    const double *amp = packed + 2, *amp_omega = amp + n, *omega = amp_omega + n, *phase = omega + n;
+    double s = 0.0;
+    for (int i = 0; i < n; i++) {
+        s += amp[i] * cos(omega[i] * t + phase[i]);
+    }
+    double sd = 0.0;
+    for (int i = 0; i < n; i++) {
+        sd += amp_omega[i] * sin(omega[i] * t + phase[i]);
+    }
+    z[0] = s - packed[1];
+    z[1] = -sd;
+    return 0;
+}
 
 typedef void (*road_callback)(double t, double *z);
 typedef int (*poll_callback)(void);
@@ -581,14 +608,14 @@ typedef struct {
     int variant;
     const double *pp, *vp, *gp;
     int road_kind;
-    const double *road; /* amplitude, frequency, bump_height, bump_length, bump_start, speed */
+    const double *road; /* amplitude, frequency, bump_height, bump_length, bump_start, speed; or ISO packed */
     road_callback road_cb;
     long nfev;
     double fail_t, fail_x[MAX_X];
     int failed;
 } LoopCtx;
 
-/* fmus/road.py Road.__call__ for the analytic profiles; ISO 8608 roads call back into Python */
+/* fmus/road.py Road.__call__: the analytic profiles, and ISO 8608 roads from their packed coefficients */
 static void road_at(const LoopCtx *c, double t, double *z)
 {
     const double *r = c->road;
@@ -605,6 +632,8 @@ static void road_at(const LoopCtx *c, double t, double *z)
         double k = 2.0 * M_PI / r[3];
         z[0] = 0.5 * r[2] * (1.0 - cos(k * s));
         z[1] = 0.5 * r[2] * k * r[5] * sin(k * s);
+    } else if (c->road_kind == ROAD_ISO) {
+        pnc_road_iso(r, t, z);
     } else if (c->road_kind == ROAD_CALLBACK) {
         c->road_cb(t, z);
     } else {

@@ -73,7 +73,7 @@ class ClosedLoop:
         return self.python_rhs(t, X)
 
     #: the road profiles the native integrator evaluates itself (others are called back in Python)
-    _ROAD_KINDS = {"flat": 0, "sine": 1, "bump": 2}
+    _ROAD_KINDS = {"flat": 0, "sine": 1, "bump": 2, "iso8608": 4}
 
     @property
     def native(self) -> bool:
@@ -92,7 +92,12 @@ class ClosedLoop:
         rtol = max(float(rtol), 100 * np.finfo(float).eps)  # solve_ivp's floor on rtol, as scipy applies it
         coef = np.array(dop.A + dop.B + dop.C + dop.E3 + dop.E5 + dop.D)
         rp = self.road.p
-        road = np.array([rp.amplitude, rp.frequency, rp.bump_height, rp.bump_length, rp.bump_start, rp.speed])
+        if rp.kind == "iso8608":
+            road = np.frombuffer(self.road.iso_packed, dtype=float)  # the kernel's own ISO sums, no callback
+        else:
+            road = np.array(
+                [rp.amplitude, rp.frequency, rp.bump_height, rp.bump_length, rp.bump_start, rp.speed]
+            )
 
         def road_cb(t, z):
             z[0], z[1] = self.road(t)

@@ -22,10 +22,13 @@ _COUNTERS = (("ppf_violations", "ppf_bound_violated"), ("guard_active", "thetaG_
 
 
 def prepare_fmus(system: SystemDescription) -> list:
-    """Build pneucosim's own FMUs if the system uses them and they are missing or stale."""
-    from ...fmus import builder
+    """Build pneucosim's own FMUs, pythonfmu or native, if the system uses them and they are missing or stale."""
+    from ...fmus import builder, native_build
 
-    if any(c.source.parent == builder.DEFAULT_OUT.resolve() for c in system.components):
+    folders = {c.source.parent for c in system.components}
+    if native_build.DEFAULT_OUT.resolve() in folders:
+        native_build.ensure_built()
+    if builder.DEFAULT_OUT.resolve() in folders:
         return builder.ensure_built()[1]
     return []
 

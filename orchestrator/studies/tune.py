@@ -28,7 +28,9 @@ re-run into the same ``--out`` replays the search, reading what is done instead 
 
 from __future__ import annotations
 
+import functools
 import math
+import operator
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -234,6 +236,12 @@ def _adaptation(signals) -> float:
 FAILED = 1e3
 
 
+def _sum(values) -> float:
+    """Left to right from 0.0, on every CPython: the builtin ``sum()`` of floats is compensated from 3.12 on,
+    so a score (and the search that follows it) would depend on the Python minor."""
+    return functools.reduce(operator.add, values, 0.0)
+
+
 def score(t: Tuning, runs: dict) -> tuple[float, dict]:
     """The robust score of a candidate's runs (lower is better) and its penalties."""
     if not all(r["complete"] and r["rms_acceleration"] is not None for r in runs.values()):
@@ -241,11 +249,11 @@ def score(t: Tuning, runs: dict) -> tuple[float, dict]:
     rms = [r["rms_acceleration"] for r in runs.values()]
     worst = max(rms)
     pen = {
-        "rtf": sum(max(0.0, r["max_rtf"] - t.max_rtf) for r in runs.values()),
-        "rsd": sum(max(0.0, r["max_abs_rsd_settled"] - t.max_abs_rsd) for r in runs.values()),
-        "guard": sum(max(0.0, r["guard_fraction"] - t.max_guard_fraction) for r in runs.values()),
+        "rtf": _sum(max(0.0, r["max_rtf"] - t.max_rtf) for r in runs.values()),
+        "rsd": _sum(max(0.0, r["max_abs_rsd_settled"] - t.max_abs_rsd) for r in runs.values()),
+        "guard": _sum(max(0.0, r["guard_fraction"] - t.max_guard_fraction) for r in runs.values()),
         "ppf": float(sum(1 for r in runs.values() if r["ppf_violations"])),
         "spread": max(0.0, (max(rms) - min(rms)) / min(rms) - t.max_spread) if min(rms) > 0 else 1.0,
-        "adaptation": sum(max(0.0, t.min_adaptation - r.get("adaptation", 0.0)) for r in runs.values()),
+        "adaptation": _sum(max(0.0, t.min_adaptation - r.get("adaptation", 0.0)) for r in runs.values()),
     }
-    return worst + 10.0 * sum(pen.values()), pen
+    return worst + 10.0 * _sum(pen.values()), pen
