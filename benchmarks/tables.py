@@ -21,8 +21,9 @@ ROOT = Path(__file__).resolve().parent.parent
 RECORDED = ROOT / "benchmarks" / "recorded"
 RESULTS = ROOT / "benchmarks" / "results"
 PAGES = (ROOT / "README.md", ROOT / "docs" / "performance.md")
-BENCHES = ("bench_master", "bench_scenario")
+BENCHES = ("bench_master", "bench_scenario", "bench_native")
 BLOCK = re.compile(r"(<!-- bench:performance:begin -->\n).*?(<!-- bench:performance:end -->)", re.S)
+NATIVE_BLOCK = re.compile(r"(<!-- bench:native:begin -->\n).*?(<!-- bench:native:end -->)", re.S)
 
 
 def load(folder: Path = RECORDED) -> dict:
@@ -100,8 +101,67 @@ def table(data: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def native_table(data: dict) -> str:
+    """The native FMUs against the pythonfmu ones (benchmarks/bench_native.py), one run."""
+    b = data["bench_native"]
+    us, rtf, r, m = b["us_per_step"], b["real_time_factor"], b["ratios"], b["machine"]
+    rows = [
+        (
+            "paper loop on native FMUs",
+            f"{us['native loop']:.1f} µs ({rtf['native loop']:.0f}× real time)",
+            "",
+        ),
+        (
+            "paper loop on pythonfmu FMUs",
+            f"{us['pythonfmu loop']:.1f} µs ({rtf['pythonfmu loop']:.1f}× real time)",
+            "",
+        ),
+        (
+            "pythonfmu loop / native loop",
+            f"{r['pythonfmu loop / native loop']:.2f}×",
+            f"≥ 3× {_check(r['pythonfmu loop / native loop'] >= 3)}",
+        ),
+        ("FMI floor, native FMUs that compute nothing", f"{us['native FMI floor']:.1f} µs", ""),
+        ("FMI floor, pythonfmu FMUs that compute nothing", f"{us['pythonfmu FMI floor']:.1f} µs", ""),
+        (
+            "native loop / native FMI floor",
+            f"{r['native loop / native FMI floor']:.2f}×",
+            f"≤ 1.3× {_check(r['native loop / native FMI floor'] <= 1.3)}",
+        ),
+        (
+            "libcosim on the native FMUs, whole run with loading / pneucosim's loop",
+            f"{r['libcosim / master, native FMUs']:.2f}×",
+            "",
+        ),
+    ]
+    lines = [
+        f"Measured {m['date'][:10]} on {m['cpus']} cores, CPython {m['python']}; per macro step (h = 1 ms, "
+        f"{b['stop_time']:g} s, zero-order hold), medians of {b['repeats']} interleaved runs, ratios from that run "
+        "(`benchmarks/bench_native.py`).",
+        "",
+        "| figure | measured | target |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {a} | {b_} | {c} |" for a, b_, c in rows]
+    return "\n".join(lines) + "\n"
+
+
 def render(text: str, data: dict) -> str:
-    return BLOCK.sub(lambda mt: mt.group(1) + table(data) + mt.group(2), text)
+    text = BLOCK.sub(lambda mt: mt.group(1) + table(data) + mt.group(2), text)
+    return NATIVE_BLOCK.sub(lambda mt: mt.group(1) + native_table(data) + mt.group(2), text)
+
+
+def render_readme(text: str, data: dict) -> str:
+    """The README's blocks: the native table without its two floor rows (docs/performance.md has them)."""
+    text = BLOCK.sub(lambda mt: mt.group(1) + table(data) + mt.group(2), text)
+    short = (
+        "\n".join(line for line in native_table(data).splitlines() if "compute nothing" not in line) + "\n"
+    )
+    return NATIVE_BLOCK.sub(lambda mt: mt.group(1) + short + mt.group(2), text)
+
+
+def render_page(page: Path, text: str, data: dict) -> str:
+    return (render_readme if page.name == "README.md" else render)(text, data)
 
 
 def main(argv=None) -> int:
@@ -118,7 +178,7 @@ def main(argv=None) -> int:
         if not BLOCK.search(text):
             print(f"{page}: no <!-- bench:performance:begin/end --> block", file=sys.stderr)
             return 2
-        page.write_text(render(text, data))
+        page.write_text(render_page(page, text, data))
         print(f"wrote {page.relative_to(ROOT)}")
     return 0
 

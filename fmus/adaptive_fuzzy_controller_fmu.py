@@ -41,8 +41,15 @@ class AdaptiveFuzzyController(PneucosimSlave):
         "guard_active_time": "time with the theta_G guard active [s]",
     }
 
+    #: the union over the variants (a parameter picks one): the full-state laws read every input, and report
+    #: the measured z_s, zdot_s and x5 (from x5 or P) as their "estimates"; the proposed law reads z_s alone
+    #: and its estimates are observer states
     FEEDTHROUGH = {
-        name: ("z_s", "zdot_s", "z_u", "zdot_u", "x5", "P") for name in ("u", "e1", "xhat1", "xhat2", "xhat5")
+        "u": ("z_s", "zdot_s", "z_u", "zdot_u", "x5", "P"),
+        "e1": ("z_s",),
+        "xhat1": ("z_s",),
+        "xhat2": ("zdot_s",),
+        "xhat5": ("x5", "P"),
     }
 
     def _initialize(self, p):

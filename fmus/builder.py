@@ -99,7 +99,7 @@ CONTROLLER_MODULES = (
     "variants",
     "core",
 )
-_BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py")
+_BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py", "fmus/units.py")
 _NATIVE = ("fmus/native/__init__.py", "fmus/native/kernels.c", "fmus/native/layout.h")
 FMUS = (
     FmuSpec(

@@ -49,12 +49,13 @@ def _variables(xml) -> str:
                     v.get("causality", "local"),
                     kind.tag,
                     kind.get("start", ""),
+                    kind.get("unit", ""),
                     v.get("description", ""),
                 )
             )
             + "</tr>"
         )
-    head = "".join(f"<th>{h}</th>" for h in ("name", "causality", "type", "start", "description"))
+    head = "".join(f"<th>{h}</th>" for h in ("name", "causality", "type", "start", "unit", "description"))
     return f"<table><tr>{head}</tr>\n" + "\n".join(rows) + "\n</table>"
 
 
@@ -67,6 +68,58 @@ def _equations(root: str) -> str:
                 title = name[len(root) + 1 :]
                 parts.append(f"<h3><code>{html.escape(title)}</code></h3>\n<pre>{html.escape(doc)}</pre>")
     return "\n".join(parts)
+
+
+def _stepping(xml) -> str:
+    """The recommended communication step and which outputs react to inputs within a step."""
+    names = [v.get("name") for v in xml.find("ModelVariables")]
+    ex = xml.find("DefaultExperiment")
+    step = ex.get("stepSize") if ex is not None else None
+    direct = []
+    for u in xml.iter("Unknown"):
+        deps = [names[int(i) - 1] for i in (u.get("dependencies") or "").split()]
+        if deps:
+            direct.append(f"<li><code>{names[int(u.get('index')) - 1]}</code> on {', '.join(deps)}</li>")
+    feed = (
+        "<p>Direct feedthrough (outputs that change with inputs set at the same time instant):</p>\n<ul>"
+        + "".join(direct)
+        + "</ul>"
+        if direct
+        else "<p>No output depends directly on an input: every output follows from the state.</p>"
+    )
+    return (
+        "<h2>Stepping</h2>\n"
+        + (
+            f"<p>Recommended communication step: {step} s (the model sub-steps inside a step as it needs).</p>\n"
+            if step
+            else ""
+        )  # fmt: skip
+        + feed
+    )
+
+
+def render_native(model: str, xml, doc: str) -> str:
+    """The page of the native FMU ``model``: what it is, what a host needs (nothing), stepping, variables."""
+    return (
+        f"<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>{model}</title>{_STYLE}</head><body>\n"
+        f"<h1>{model}</h1>\n<p>{html.escape(doc)}</p>\n<p>Built by pneucosim (native C); GUID "
+        f"<code>{html.escape(xml.get('guid', ''))}</code>.</p>\n"
+        "<h2>What the host must provide</h2>\n<p>Nothing beyond the platform's C library: the FMU is C "
+        "(<code>sources/</code>), compiled for linux64 and win64 in <code>binaries/</code>. On another platform "
+        "compile <code>sources/fmu.c</code> (it includes the other files) with the FMI 2.0 headers, e.g. with "
+        "fmpy's <code>build_platform_binary</code>; build without fused multiply-add "
+        "(<code>-ffp-contract=off</code>) to get the linux64 binary's numbers.</p>\n"
+        + _stepping(xml)
+        + "\n<h2>Variables</h2>\n"
+        + _variables(xml)
+        + "\n</body></html>\n"
+    )
+
+
+_STYLE = (
+    "<style>body{font-family:sans-serif;max-width:60em;margin:auto} td,th{border:1px solid #ccc;"
+    "padding:2px 6px} table{border-collapse:collapse} pre{background:#f6f6f6;padding:6px}</style>"
+)
 
 
 def render(spec, xml, slave_module) -> str:
@@ -82,6 +135,7 @@ def render(spec, xml, slave_module) -> str:
         f"</head><body>\n<h1>{spec.model}</h1>\n<p>{doc}</p>\n<p>Built by pneucosim; "
         f"GUID <code>{html.escape(xml.get('guid', ''))}</code>.</p>\n"
         + HOST.format(packages=packages, package=package)
+        + _stepping(xml)
         + "\n<h2>Variables</h2>\n"
         + _variables(xml)
         + "\n<h2>Equations</h2>\n<p>The docstrings of the modules this FMU runs (equation numbers are the "

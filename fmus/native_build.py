@@ -28,7 +28,7 @@ from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import SubElement, tostring
 
-from . import layout, native
+from . import documentation, layout, native
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE / "build" / "native"
@@ -70,7 +70,7 @@ def _guid(model: str) -> str:
     return str(uuid.UUID(h.hexdigest()[:32]))
 
 
-def _model_description(model: str, guid: str) -> bytes:
+def _model_description(model: str, guid: str):
     cls = layout.wrapper_class(model)
     with tempfile.TemporaryDirectory() as tmp:
         root = cls(instance_name="build", resources=tmp).to_xml()
@@ -90,7 +90,7 @@ def _model_description(model: str, guid: str) -> bytes:
         cs.set(option, value)
     files = SubElement(cs, "SourceFiles")
     SubElement(files, "File", name="fmu.c")
-    return parseString(tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8")
+    return root
 
 
 def _compile(cc: str, src: Path, out: Path) -> None:
@@ -141,7 +141,10 @@ def build_one(
             def put(name: str, data: bytes) -> None:
                 fmu.writestr(zipfile.ZipInfo(name, _EPOCH), data, zipfile.ZIP_DEFLATED)
 
-            put("modelDescription.xml", _model_description(model, guid))
+            root = _model_description(model, guid)
+            put("modelDescription.xml", parseString(tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8"))
+            doc = (layout.wrapper_class(model).__doc__ or "").strip().splitlines()[0]
+            put("documentation/index.html", documentation.render_native(model, root, doc).encode())
             for name, content in sorted(sources.items()):
                 put(f"sources/{name}", content)
             for platform, lib in sorted(binaries.items()):

@@ -24,12 +24,31 @@ import json
 import math
 
 try:  # inside an FMU: the pythonfmu runtime bundled with this very FMU, under its package (see builder.py)
-    from .._pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+    from .._pythonfmu import (
+        DefaultExperiment,
+        Fmi2Causality,
+        Fmi2Initial,
+        Fmi2Slave,
+        Fmi2Variability,
+        Integer,
+        Real,
+        String,
+    )
     from .._pythonfmu.enums import Fmi2Status
 except ImportError:  # read from an installed pneucosim, outside any FMU
-    from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real, String
+    from pythonfmu import (
+        DefaultExperiment,
+        Fmi2Causality,
+        Fmi2Initial,
+        Fmi2Slave,
+        Fmi2Variability,
+        Integer,
+        Real,
+        String,
+    )
     from pythonfmu.enums import Fmi2Status
 
+from . import units
 from .validation import FAULT_CODES, InputError, ParameterError, StateError
 
 _KIND = {float: Real, int: Integer, str: String}
@@ -53,11 +72,16 @@ class PneucosimSlave(Fmi2Slave):
     FEEDTHROUGH: dict = {}
     #: the compiled kernels' module (``fmus/native``) where the FMU bundles them, else None
     KERNELS = None
+    #: ``(start, stop, step)`` [s] of modelDescription's DefaultExperiment: the paper's 10 s at the
+    #: communication step the shipped scenarios use (the FMUs sub-step inside it)
+    DEFAULT_EXPERIMENT = (0.0, 10.0, 1e-3)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.author = "pneucosim"
         self.description = (type(self).__doc__ or "").strip().splitlines()[0]
+        start, stop, step = self.DEFAULT_EXPERIMENT
+        self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
         self.params = None
         self._t = 0.0
         self._dirty = True
@@ -97,6 +121,7 @@ class PneucosimSlave(Fmi2Slave):
             name = list(self.vars.values())[int(unknown.get("index")) - 1].name
             deps = self.FEEDTHROUGH.get(name, ())
             unknown.set("dependencies", " ".join(str(index[d]) for d in deps))
+        units.add_to(root)  # every Real's unit, from the [unit] of its description, and UnitDefinitions
         return root
 
     def _register(self, var):

@@ -74,7 +74,9 @@ def add_to(root) -> None:
     defs = Element("UnitDefinitions")
     for unit in sorted(used):
         exponents, factor = UNITS[unit]
-        base = SubElement(SubElement(defs, "Unit", name=unit), "BaseUnit", {k: str(e) for k, e in exponents.items()})
+        base = SubElement(
+            SubElement(defs, "Unit", name=unit), "BaseUnit", {k: str(e) for k, e in exponents.items()}
+        )
         if factor != 1.0:
             base.set("factor", repr(factor))
     # FMI 2.0 order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories, DefaultExperiment, ...

@@ -65,6 +65,76 @@ def standalone(req):
     }
 
 
+def source_fmu(req):
+    """A source FMU: ``req["fmu"]`` extracted, its ``binaries/`` removed, compiled here by fmpy from
+    ``sources/`` (``fmpy.build.build_platform_binary``, CMake and the host's C compiler), then stepped alone
+    with the sampled input ``req["input"]`` = (name, values); the outputs at every step, and the binaries
+    fmpy made."""
+    import shutil
+
+    from fmpy import extract, read_model_description
+    from fmpy.build import build_platform_binary
+    from fmpy.fmi2 import FMU2Slave
+
+    unzip = extract(req["fmu"])
+    shutil.rmtree(os.path.join(unzip, "binaries"))
+    build_platform_binary(unzip)
+    built = sorted(
+        os.path.relpath(os.path.join(r, f), unzip)
+        for r, _, fs in os.walk(os.path.join(unzip, "binaries"))
+        for f in fs
+    )
+    md = read_model_description(unzip)
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="source")  # fmt: skip
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    name, values = req["input"]
+    refs = [vr[k] for k in req["outputs"]]
+    h, rows = req["step"], []
+    for k, value in enumerate(values):
+        fmu.setReal([vr[name]], [value])
+        fmu.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+        rows.append(fmu.getReal(refs))
+    fmu.terminate()
+    fmu.freeInstance()
+    return {"outputs": rows, "binaries": built}
+
+
+def instances(req):
+    """Instantiate, step and free every FMU of ``req["fmus"]`` ``req["n"]`` times (and that many at once), then
+    count, for each FMU's slave module, the references to its namespace against the objects that hold it. The
+    process then leaves through the interpreter's normal shutdown (``EXIT_NORMALLY``): an under-count frees a
+    live namespace there."""
+    import gc
+
+    for name, path in req["fmus"]:
+        for _ in range(req["n"]):
+            fmu, _ = _instantiate(path, name)
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.exitInitializationMode()
+            fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
+            fmu.terminate()
+            fmu.freeInstance()
+        many = [_instantiate(path, f"{name}{i}")[0] for i in range(req["n"])]
+        for fmu in many:
+            fmu.freeInstance()
+    counts, models = {}, {name for name, _ in req["fmus"]}
+    for module in list(sys.modules.values()):
+        if module.__name__.rsplit("_", 1)[0] in models:  # the slave modules, <Model>_<tag>
+            namespace = module.__dict__
+            counts[module.__name__] = [sys.getrefcount(namespace) - 1, len(gc.get_referrers(namespace))]
+    return counts
+
+
+#: jobs after which the process exits through the interpreter's shutdown, not os._exit
+EXIT_NORMALLY = {"instances"}
+
+
 def step(req):
     """One FMU (a container) through fmpy's FMI 2.0 API, stepped the way pneucosim's master and libcosim count
     time: ``t_n = n*h_ns/1e9`` from integer nanoseconds, each step ``t_{n+1} - t_n`` (fmpy's own
@@ -152,7 +222,14 @@ def libcosim(req):
     return out
 
 
-JOBS = {"standalone": standalone, "step": step, "simulate": simulate, "libcosim": libcosim}
+JOBS = {
+    "standalone": standalone,
+    "step": step,
+    "simulate": simulate,
+    "libcosim": libcosim,
+    "source_fmu": source_fmu,
+    "instances": instances,
+}
 
 if __name__ == "__main__":
     job, request, result = sys.argv[1:4]
@@ -170,4 +247,6 @@ if __name__ == "__main__":
         code = 1
     sys.stdout.flush()
     sys.stderr.flush()
+    if job in EXIT_NORMALLY:
+        sys.exit(code)
     os._exit(code)

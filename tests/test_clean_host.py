@@ -283,3 +283,25 @@ def test_what_the_fmus_ship_compiles_under_the_oldest_cpython_they_claim(built, 
     )
     assert proc.returncode == 0, proc.stderr
     assert len(sources) > 4 * 8
+
+
+def test_the_fmus_exit_cleanly_under_python_dev_mode(fmpy_host, built, tmp_path):
+    """Many instances of each FMU in one process, under ``python -X dev`` (debug allocator hooks), then the
+    interpreter's normal shutdown: every process exits 0 with nothing on stderr, and each slave module's
+    namespace keeps at least as many references as it has holders (an under-count is freed while live at
+    exit: glibc's "corrupted double-linked list"). benchmarks/exit_soak.py runs the 100-process version."""
+    import json
+
+    from tests.clean_host import SCRIPT
+
+    request = tmp_path / "request.json"
+    request.write_text(json.dumps({"fmus": [[m, str(p)] for m, p in built.items()], "n": 6}))
+    for i in range(8):
+        result = tmp_path / f"result{i}.json"
+        proc = fmpy_host.python_run(
+            ["-X", "dev", str(SCRIPT), "instances", str(request), str(result)], cwd=tmp_path
+        )
+        assert proc.returncode == 0 and not proc.stderr.strip(), (i, proc.returncode, proc.stderr[-2000:])
+        counts = json.loads(result.read_text())
+        assert set(counts) and {k.rsplit("_", 1)[0] for k in counts} == set(built), counts
+        assert all(refs >= holders for refs, holders in counts.values()), counts

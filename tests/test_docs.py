@@ -147,4 +147,4 @@ def test_performance_tables_are_what_the_recorded_benchmarks_render():
     for page in tables.PAGES:
         text = page.read_text()
         assert tables.BLOCK.search(text), f"{page.name}: no performance block"
-        assert tables.render(text, data) == text, f"{page.name}: run benchmarks/tables.py"
+        assert tables.render_page(page, text, data) == text, f"{page.name}: run benchmarks/tables.py"

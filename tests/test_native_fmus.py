@@ -97,6 +97,30 @@ def test_native_fmus_have_the_pythonfmu_fmus_variables(native_fmus, fmu_dir):
 
 
 @pytest.mark.integration
+def test_both_kinds_give_every_real_a_unit_and_a_default_experiment(native_fmus, fmu_dir):
+    for path in [*native_fmus.values(), *(fmu_dir / f"{m}.fmu" for m in native_fmus)]:
+        md = read_model_description(str(path))
+        defined = {u.name for u in md.unitDefinitions}
+        reals = [v for v in md.modelVariables if v.type == "Real"]
+        assert reals and all(v.unit in defined for v in reals), [
+            v.name for v in reals if v.unit not in defined
+        ]
+        ex = md.defaultExperiment
+        assert (ex.startTime, ex.stopTime, ex.stepSize) == ("0.0", "10.0", "0.001") or (
+            float(ex.startTime), float(ex.stopTime), float(ex.stepSize)) == (0.0, 10.0, 0.001)  # fmt: skip
+
+
+def test_units_come_from_the_descriptions():
+    from pneucosim.fmus import units
+
+    assert units.unit_of("v", "body velocity [m/s]") == "m/s"
+    assert units.unit_of("k", "ratio [-]") == "1"
+    for bad in ("no unit here", "speed [furlong/fortnight]"):
+        with pytest.raises(units.UnitError):
+            units.unit_of("x", bad)
+
+
+@pytest.mark.integration
 def test_the_same_sources_build_the_same_fmu(native_fmus, tmp_path):
     again, _ = native_build.build_one("ProportionalValve", tmp_path)
     a, b = (zipfile.ZipFile(p) for p in (native_fmus["ProportionalValve"], again))
@@ -378,3 +402,88 @@ def test_export_fmu_is_one_valid_fmu_without_python_equal_to_the_master(tmp_path
     ours = cosim.simulate(sc).signals
     for name in record:
         assert theirs[name] == [float(x) for x in ours[name]], name
+
+
+@pytest.mark.integration
+def test_a_source_fmu_stripped_of_its_binaries_is_compiled_by_fmpy_to_the_same_numbers(native_fmus, tmp_path):
+    """A platform without a shipped binary: fmpy, in a clean host with CMake, compiles the controller from its
+    sources/ and steps it; the outputs are those of the shipped linux64 binary, bit for bit."""
+    from tests import clean_host
+
+    host = clean_host.make("fmpy-build", ("fmpy", "numpy", "cmake"))
+    h, n = 1e-3, 300
+    z = [0.05 * math.exp(-k * h) * math.cos(7 * k * h) for k in range(n)]
+    outputs = ["u", "xhat1", "thetaG_norm", "guard_active_time"]
+    request = {
+        "fmu": str(native_fmus["AdaptiveFuzzyController"]),
+        "step": h,
+        "input": ["z_s", z],
+        "outputs": outputs,
+    }
+    compiled = host.run("source_fmu", request, tmp_path)
+    assert compiled["binaries"] == ["binaries/linux64/AdaptiveFuzzyController.so"]
+    fmu, vr = _instance(native_fmus["AdaptiveFuzzyController"], tmp_path, "shipped", _Log())
+    fmu.exitInitializationMode()
+    shipped = []
+    for k, value in enumerate(z):
+        fmu.setReal([vr["z_s"]], [value])
+        fmu.doStep(k * h, h)
+        shipped.append(fmu.getReal([vr[o] for o in outputs]))
+    fmu.freeInstance()
+    assert compiled["outputs"] == shipped
+
+
+@pytest.mark.integration
+def test_the_exported_ssp_of_native_fmus_runs_in_libcosim_bit_for_bit(tmp_path):
+    """libcosim in a clean host (no pneucosim, no Python in the FMUs) on ``export-ssp`` of the native system:
+    ``pneucosim run``'s numbers with zero-order hold, every step."""
+    from pneucosim.orchestrator.engine import scenario
+
+    from tests import clean_host
+
+    text = _native_scenario(ROOT / "scenarios" / "paper-sine.toml", tmp_path).read_text()
+    path = tmp_path / "native-zoh.toml"
+    path.write_text(
+        text.replace('extrapolation = "linear"', 'extrapolation = "zoh"').replace(
+            "stop_time = 10.0", "stop_time = 3.0"
+        )
+    )
+    out, ssp = tmp_path / "run", tmp_path / "native.ssp"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    assert main(["export-ssp", str(path), "--out", str(ssp)]) == 0
+    sc = scenario.load(path)
+    record = ["plant.z_s", "plant.P", "controller.u", "valve.mdot"]
+    request = {"ssp": str(ssp), "instances": ["road", "plant", "controller", "valve"],
+               "step_ns": round(sc.step * 1e9), "steps": sc.n_steps, "record": record}  # fmt: skip
+    theirs = clean_host.make("libcosim", ("libcosimpy", "numpy")).run("libcosim", request, tmp_path)
+    import csv
+
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    for name in record:
+        assert theirs[name] == [float(r[name]) for r in rows], name
+
+
+@pytest.mark.integration
+def test_outputs_in_initialization_mode_are_the_pythonfmu_ones(native_fmus, fmu_dir, tmp_path):
+    """Before fmi2ExitInitializationMode the outputs follow the parameters and inputs as set, on both kinds
+    (OMSimulator reads them there: the native valve once gave NaN, an aliasing bug that -O2 exposed)."""
+    for model in native_fmus:
+        got = []
+        for kind, path in (("native", native_fmus[model]), ("pythonfmu", fmu_dir / f"{model}.fmu")):
+            md = read_model_description(str(path))
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path), str(tmp_path / f"{model}-{kind}")),
+                            modelIdentifier=md.coSimulation.modelIdentifier, instanceName=kind)  # fmt: skip
+            fmu.instantiate()
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+            inputs = [v.valueReference for v in md.modelVariables if v.causality == "input"]
+            fmu.setReal(inputs, [0.01 * (i + 1) + (2e5 if i == 5 else 0.0) for i in range(len(inputs))])
+            got.append(fmu.getReal(outs))
+            fmu.exitInitializationMode()
+            got.append(fmu.getReal(outs))
+            fmu.terminate()
+            fmu.freeInstance()
+        assert got[:2] == got[2:], model
+        assert all(math.isfinite(v) for v in got[0]), model

@@ -32,12 +32,16 @@
 
 #if defined(PNC_MODEL_PneumaticQuarterCar)
 #define MODEL PneumaticQuarterCar
+typedef Plant Params;
 #elif defined(PNC_MODEL_ProportionalValve)
 #define MODEL ProportionalValve
+typedef Valve Params;
 #elif defined(PNC_MODEL_RoadProfile)
 #define MODEL RoadProfile
+typedef Road Params;
 #elif defined(PNC_MODEL_AdaptiveFuzzyController)
 #define MODEL AdaptiveFuzzyController
+typedef Gains Params;
 #else
 #error "model.h must define PNC_MODEL_<name>"
 #endif
@@ -51,7 +55,7 @@
 #define OUT0 CAT(PNC_FIRST_OUTPUT_, MODEL)
 #define OWNER CAT(PNC_OWNER_, MODEL)
 
-enum { STRLEN = 64, MSGLEN = 1024, MAX_PARAMS = 64 };
+enum { STRLEN = 64, MSGLEN = 1024, N_PARAMS = sizeof(Params) / sizeof(double) };
 enum { INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED, FAILED };
 static const char STATE_MAGIC[8] = {'p', 'n', 'c', 'f', 'm', 'u', '0', '1'};
 
@@ -64,7 +68,7 @@ typedef struct {
     int ready;               /* parameters valid, model initialised (after fmi2ExitInitializationMode) */
     int dirty;               /* outputs to recompute */
     double out[NOUT];        /* outputs as last computed */
-    double params[MAX_PARAMS]; /* the component's struct (Plant, Valve, Road or Gains) */
+    Params params;           /* the component's struct (Plant, Valve, Road or Gains): read only as that struct */
     double x[MAX_STATES];    /* plant: 5 states; valve: the spool voltage; controller: its ODE state */
     int variant, stepped;    /* controller */
     long n_violations, n_guard;
@@ -186,11 +190,15 @@ static inline double num(const Instance *c, const char *name) { return c->d.valu
 static inline const char *text(const Instance *c, const char *name) { return c->d.text[vr_of(name)]; }
 static double in(const Instance *c, int i) { return c->d.value[IN0 + i]; }
 
-/* the parameter struct: the numeric parameters in their slots (layout.h) */
+/* the parameter struct: the numeric parameters in their slots (layout.h). Filled through memcpy and read only as
+ * the struct: a double pointer into it would break C's aliasing rules, which -O2 enforces (outputs came out NaN) */
 static void pack(Instance *c)
 {
+    double raw[N_PARAMS];
+    memcpy(raw, &c->d.params, sizeof raw);
     for (int vr = 0; vr < NV; vr++)
-        if (VARS[vr].causality == PNC_PARAMETER && VARS[vr].slot >= 0) c->d.params[VARS[vr].slot] = c->d.value[vr];
+        if (VARS[vr].causality == PNC_PARAMETER && VARS[vr].slot >= 0) raw[VARS[vr].slot] = c->d.value[vr];
+    memcpy(&c->d.params, raw, sizeof raw);
 }
 
 /* ---- the models: the fmus/..._fmu.py wrappers over the kernels ---------------------------------------------------- */
@@ -227,7 +235,7 @@ static int cross_checks(Instance *c, Instance *log)
 /* plant.check_state */
 static int check_state(Instance *c, double t, const double *x)
 {
-    const Plant *p = (const Plant *)c->d.params;
+    const Plant *p = &c->d.params;
     double L = p->z_as0 + x[0] - x[2], P = x[4];
     if (!(L > 0.0)) {
         logf_(c, fmi2Error, "bellow_collapse", "%s: bellow collapsed at t = %.6g s: L = %.6g m <= 0 (z_s = %.6g m, "
@@ -256,7 +264,7 @@ static int check_state(Instance *c, double t, const double *x)
 /* plant.initial_state */
 static int init(Instance *c)
 {
-    const Plant *p = (const Plant *)c->d.params;
+    const Plant *p = &c->d.params;
     double L0 = p->z_as0 + p->z_s_init - p->z_u_init, P_eq = p->P_atm + p->m_s0 * p->g / p->A_as, P0;
     const char *mode = text(c, "pressure_init");
     if (strcmp(mode, "adiabatic") == 0) P0 = P_eq * pow(p->z_as0 / L0, p->kappa);
@@ -269,7 +277,7 @@ static int init(Instance *c)
 
 static int advance(Instance *c, double t, double dt)
 {
-    const Plant *p = (const Plant *)c->d.params;
+    const Plant *p = &c->d.params;
     double u[3] = {in(c, 0), in(c, 1), in(c, 2)}, x[5], fail_t, fail_x[5];
     memcpy(x, c->d.x, sizeof x);
     int status = plant_advance(p, t, x, dt, u, &fail_t, fail_x);
@@ -290,7 +298,7 @@ static int advance(Instance *c, double t, double dt)
 /* plant.outputs */
 static int outputs(Instance *c, double t, double *out)
 {
-    const Plant *p = (const Plant *)c->d.params;
+    const Plant *p = &c->d.params;
     const double *x = c->d.x;
     double z_s = x[0], v_s = x[1], z_u = x[2], v_u = x[3], P = x[4];
     double m_s = p->m_s0 + p->dm_s * sin(p->omega_m * t);
@@ -326,7 +334,7 @@ static int init(Instance *c)
 static int advance(Instance *c, double t, double dt)
 {
     (void)t;
-    const Valve *p = (const Valve *)c->d.params;
+    const Valve *p = &c->d.params;
     double target = applied_voltage(in(c, 0), p);
     c->d.x[0] = p->tau == 0.0 ? target : target + (c->d.x[0] - target) * exp(-dt / p->tau);
     return 0;
@@ -336,7 +344,7 @@ static int advance(Instance *c, double t, double dt)
 static int outputs(Instance *c, double t, double *out)
 {
     (void)t;
-    const Valve *p = (const Valve *)c->d.params;
+    const Valve *p = &c->d.params;
     double u = in(c, 0), v = p->tau == 0.0 ? applied_voltage(u, p) : c->d.x[0];
     out[0] = mass_flow(v, in(c, 1), p);
     out[1] = v;
@@ -359,7 +367,7 @@ static int cross_checks(Instance *c, Instance *log)
 /* road.Road.__init__: the ISO 8608 harmonics, drawn as numpy draws them (road_iso.c) */
 static int init_derived(Instance *c)
 {
-    const Road *p = (const Road *)c->d.params;
+    const Road *p = &c->d.params;
     free(c->road);
     c->road = NULL;
     if (strcmp(text(c, "kind"), "iso8608") != 0) return 0;
@@ -382,7 +390,7 @@ static int advance(Instance *c, double t, double dt)
 /* road.Road.__call__ */
 static int outputs(Instance *c, double t, double *out)
 {
-    const Road *p = (const Road *)c->d.params;
+    const Road *p = &c->d.params;
     const char *kind = text(c, "kind");
     out[0] = out[1] = 0.0;
     if (strcmp(kind, "sine") == 0) {
@@ -425,7 +433,7 @@ static int cross_checks(Instance *c, Instance *log)
 /* controller.core.measurement */
 static void measurement(const Instance *c, double *y)
 {
-    const Gains *g = (const Gains *)c->d.params;
+    const Gains *g = &c->d.params;
     for (int i = 0; i < 4; i++) y[i] = in(c, i);
     y[4] = g->x5_from_pressure != 0.0 ? (in(c, 5) - g->P_atm) * g->A_as / g->m_s0 : in(c, 4);
 }
@@ -433,7 +441,7 @@ static void measurement(const Instance *c, double *y)
 /* controller.core.init: variants.of(g).initial_state(y, t, g), counters at zero */
 static void initial_state(Instance *c, const double *y, double t)
 {
-    const Gains *g = (const Gains *)c->d.params;
+    const Gains *g = &c->d.params;
     double *x = c->d.x;
     memset(x, 0, sizeof c->d.x);
     if (c->d.variant == PROPOSED) { /* proposed.initial_state */
@@ -457,7 +465,7 @@ static void initial_state(Instance *c, const double *y, double t)
 
 static int init(Instance *c)
 {
-    Gains *g = (Gains *)c->d.params;
+    Gains *g = &c->d.params;
     const char *variant = text(c, "variant");
     c->d.variant = 0;
     for (int i = 0; CAT(PNC_CHOICES_, CAT(MODEL, _variant))[i]; i++)
@@ -484,7 +492,7 @@ static int advance(Instance *c, double t, double dt)
         c->d.stepped = 1;
     }
     memcpy(x, c->d.x, sizeof x);
-    if (pnc_controller_advance(c->d.variant, c->d.params, x, y, t, dt, counts, &h)) {
+    if (pnc_controller_advance(c->d.variant, (const double *)&c->d.params, x, y, t, dt, counts, &h)) {
         logf_(c, fmi2Error, "controller_diverged", "%s: controller state became non-finite at t = %.9g s", c->name,
               t + dt);
         return 1;
@@ -503,7 +511,7 @@ static int outputs(Instance *c, double t, double *out)
     double y[5];
     measurement(c, y);
     if (!c->d.stepped) initial_state(c, y, t);
-    pnc_controller_outputs(c->d.variant, c->d.params, c->d.x, y, t, out);
+    pnc_controller_outputs(c->d.variant, (const double *)&c->d.params, c->d.x, y, t, out);
     out[11] = (double)c->d.n_violations;
     out[12] = c->d.t_violations;
     out[13] = (double)c->d.n_guard;

@@ -18,3 +18,10 @@ class Ramp(Fmi2Slave):
     def do_step(self, current_time, step_size):
         self.y = self.slope * (current_time + step_size)
         return True
+
+
+# pythonfmu's loader re-runs this module at every fmi2Instantiate and then drops one reference too many to its
+# namespace; one reference per run, held by nothing, keeps the count at or above its holders (fmus/builder.py)
+import ctypes  # noqa: E402
+
+ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
