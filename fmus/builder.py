@@ -275,6 +275,9 @@ def build(out_dir: Path | None = None, *, only: tuple[str, ...] | None = None) -
     )
     if proc.returncode != 0:
         raise RuntimeError(f"building the FMUs failed:\n{proc.stderr[-4000:]}")
+    for line in proc.stderr.splitlines():  # the build's warnings (no compiled kernels) reach the user
+        if line.startswith("warning:"):
+            print(line, file=sys.stderr)
     return [out_dir / f"{s.model}.fmu" for s in specs]
 
 

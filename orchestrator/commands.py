@@ -4,6 +4,7 @@ command line and maps exceptions to exit statuses."""
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -33,6 +34,14 @@ def cmd_build(args) -> int:
         return 0
     out = Path(args.out).resolve() if args.out else builder.DEFAULT_OUT  # the build runs from the checkout
     check_writable(out, "--out", folder=True)
+    if args.strict:
+        from ..fmus import native
+
+        try:
+            native.locate()
+        except native.KernelError as exc:
+            print(f"pneucosim build: --strict: the compiled kernels cannot be built: {exc}", file=sys.stderr)
+            return 1
     for path in builder.build(out):
         print(f"wrote {path}")
     return 0
@@ -143,9 +152,9 @@ def _parse_steps(text):
         steps = [float(s) for s in text.split(",") if s.strip()]
     except ValueError:
         steps = []
-    if len(steps) < 2 or any(not (s > 0) for s in steps):
+    if len(steps) < 2 or any(not (0 < s < math.inf) for s in steps):
         raise ScenarioError(
-            "--steps", [f"{text!r}: expected at least two positive step sizes, e.g. 4e-3,2e-3,1e-3"]
+            "--steps", [f"{text!r}: expected at least two positive, finite step sizes, e.g. 4e-3,2e-3,1e-3"]
         )
     return steps
 

@@ -59,7 +59,9 @@ def cmd_tune(args) -> int:
         if args.budget is not None:
             t = tune.Tuning(**{**vars(t), "budget": args.budget})
     elif args.params:
-        t = tune.from_command_line(args.spec, args.params, args.budget or 200, args.seed)
+        t = tune.from_command_line(
+            args.spec, args.params, 200 if args.budget is None else args.budget, args.seed
+        )
         if args.min_adaptation is not None:
             t = tune.Tuning(**{**vars(t), "min_adaptation": args.min_adaptation})
     else:

@@ -64,7 +64,7 @@ ARGS = {
     "run": {"--quiet": [None]},
     "reference": {"--rtol": ["1e-6", "0", "-1", "nan", "x"], "--method": ["DOP853", "RK45", "Euler"]},
     "regress": {
-        "--steps": ["2e-3,1e-3", "1e-3", "a,b", "-1e-3,1e-3", "3e-3,1e-3"],
+        "--steps": ["2e-3,1e-3", "1e-3", "a,b", "-1e-3,1e-3", "3e-3,1e-3", "inf,1e-3"],
         "--horizon": ["0.004", "-1", "0", "inf", "0.0035"],
         "--threshold": ["plant.z_s=1", "z_s=1", "plant.z_s=x"],
         "--quiet": [None],

@@ -286,3 +286,23 @@ def test_fmus_bundle_the_kernels_for_this_platform(fmu_dir):
         names = zipfile.ZipFile(fmu_dir / f"{model}.fmu").namelist()
         libs = [n for n in names if f"/fmus/native/{native.platform_tag()}/{native.library_name()}" in n]
         assert bool(libs) is expect, model
+
+
+@pytest.mark.integration
+def test_a_build_without_a_c_compiler_says_so_and_strict_fails(tmp_path):
+    """With an empty kernel cache and no C compiler, ``pneucosim build`` warns that the FMUs will compute in
+    Python (several times slower), and ``--strict`` exits 1 before building anything."""
+    env = {**os.environ, "CC": str(tmp_path / "no-such-cc"), "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    proc = subprocess.run(
+        [sys.executable, "-m", "pneucosim.orchestrator.cli", "build", "--out", str(tmp_path / "fmus")],
+        capture_output=True, text=True, env=env, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "warning: FMUs built without compiled kernels (they will run in Python)" in proc.stderr
+    proc = subprocess.run(
+        [sys.executable, "-m", "pneucosim.orchestrator.cli", "build", "--strict", "--out", str(tmp_path / "s")],
+        capture_output=True, text=True, env=env, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 1
+    assert "--strict: the compiled kernels cannot be built" in proc.stderr
+    assert not list((tmp_path / "s").glob("*.fmu"))

@@ -348,3 +348,27 @@ def test_a_sweep_never_writes_into_a_folder_that_holds_something_else(tmp_path, 
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
     assert "holds no sweep to resume" in capsys.readouterr().err
     assert [p.name for p in out.iterdir()] == ["thesis.tex"]
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "scenarios/paper-sine.toml"],
+        ["reference", "scenarios/paper-sine.toml"],
+        ["regress", "scenarios/paper-sine.toml"],
+        ["compare", "scenarios/paper-sine.toml"],
+        ["tune", "scenarios/paper-sine.toml", "--params", "k1"],
+        ["sweep", "scenarios/sweep-mass-road.toml"],
+    ],
+    ids=lambda c: c[0],
+)
+def test_a_dangling_symlink_as_out_is_refused_with_a_message(tmp_path, capsys, command):
+    """Once a FileExistsError traceback (regress, compare, tune)."""
+    from pneucosim.orchestrator.cli import main
+
+    out = tmp_path / "out"
+    out.symlink_to(tmp_path / "gone")
+    argv = [str(ROOT / a) if a.startswith("scenarios/") else a for a in command]
+    assert main([*argv, "--out", str(out)]) == 2
+    assert "is a symbolic link to" in capsys.readouterr().err
+    assert not (tmp_path / "gone").exists()

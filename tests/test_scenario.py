@@ -3,6 +3,7 @@ fields, and constructing one (``with_changes`` included) checks it as a whole.""
 
 from __future__ import annotations
 
+import re
 from dataclasses import fields
 from pathlib import Path
 
@@ -76,3 +77,19 @@ def test_a_file_reports_its_key_problems_and_its_whole_scenario_problems_togethe
         "output.interval = 0.001: must be a whole multiple of master.step = 0.003" in p for p in problems
     )
     assert len(problems) == 3, problems  # exchange and time are keys of the file, valid together here
+
+
+@pytest.mark.parametrize(
+    "changes, said",
+    [
+        ({"step": 1e-10}, "master.step = 1e-10: must be a whole number of nanoseconds (at least 1e-9 s)"),
+        ({"step": 1.0000000005e-3}, "must be a whole number of nanoseconds"),
+        ({"output_interval": 100.0, "stop_time": 0.1}, "output.interval = 100.0: must not exceed stop_time"),
+    ],
+)
+def test_a_step_the_nanosecond_clock_cannot_count_or_an_interval_beyond_the_run_is_refused(changes, said):
+    """Once: a step of 1e-10 s ran "complete" with time never advancing, a step of no whole nanoseconds ended
+    short of stop_time, and an output interval beyond the run passed."""
+    base = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
+    with pytest.raises(ScenarioError, match=re.escape(said)):
+        base.with_changes(**changes)

@@ -209,3 +209,20 @@ def test_a_step_limit_below_what_a_reference_needs_is_refused_or_fails_the_candi
         tune.load(spec)
     spec.write_text(f'base = "{base.name}"\nmax_reference_steps = 1000\n[[param]]\nname = "k1"\n')
     assert tune.load(spec).max_reference_steps == 1000
+
+
+@pytest.mark.parametrize(
+    "args, said",
+    [
+        (["--budget", "0"], "--budget: 1 problem(s):\n  - 0: must be an integer >= 4"),
+        (["--seed", str(2**32)], "seed = 4294967296: must be an integer in [0, 4294967295]"),
+        (["--seed", "-1"], "seed = -1: must be an integer in [0, 4294967295]"),
+    ],
+)
+def test_a_zero_budget_or_a_seed_beyond_32_bits_is_refused(tmp_path, capsys, args, said):
+    """``--budget 0`` once ran the default 200 evaluations; a seed of 2**32 or more would be folded by the
+    optimiser's 32-bit generator onto another seed."""
+    out = tmp_path / "out"
+    assert main(["tune", str(_short(tmp_path)), "--params", "k1", "--out", str(out), *args]) == 2
+    assert said in capsys.readouterr().err
+    assert not out.exists()

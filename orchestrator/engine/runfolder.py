@@ -124,6 +124,8 @@ def _alive(pid: int) -> bool:
 
 def _unwritable(path: Path, *, folder: bool) -> str | None:
     """Why ``path`` (a folder, or a file if not ``folder``) cannot be written, or None."""
+    if path.is_symlink() and not path.exists():
+        return f"is a symbolic link to {os.readlink(path)!r}, which does not exist"
     if folder and path.exists() and not path.is_dir():
         return "is a file, not a folder"
     if not folder and path.is_dir():

@@ -197,9 +197,17 @@ def _timing_problems(sc: Scenario) -> list[str]:
         problems.append(
             f"master.step = {step!r}: must divide stop_time - start_time = {stop - start!r} into whole steps"
         )
+    ns = step * 1e9
+    if round(ns) < 1 or abs(ns - round(ns)) > 1e-12 * ns + 1e-9:
+        # the master counts time in integer nanoseconds: a smaller step never advances it, another one ends short
+        problems.append(f"master.step = {step!r}: must be a whole number of nanoseconds (at least 1e-9 s)")
     if not _is_multiple(sc.output_interval, step):
         problems.append(
             f"output.interval = {sc.output_interval!r}: must be a whole multiple of master.step = {step!r}"
+        )
+    elif stop > start and sc.output_interval > stop - start:
+        problems.append(
+            f"output.interval = {sc.output_interval!r}: must not exceed stop_time - start_time = {stop - start!r}"
         )
     for k, v in sc.rates.items():
         if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 10**6:

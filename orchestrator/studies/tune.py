@@ -146,6 +146,9 @@ def _checked(t: Tuning) -> Tuning:
 
     if not isinstance(t.budget, int) or t.budget < 4:
         raise ScenarioError("--budget", [f"{t.budget!r}: must be an integer >= 4"])
+    if not isinstance(t.seed, int) or isinstance(t.seed, bool) or not 0 <= t.seed < 2**32:
+        # the optimiser's generator takes 32 bits: a larger seed would be folded onto a smaller one unseen
+        raise ScenarioError(t.path or "--seed", [f"seed = {t.seed!r}: must be an integer in [0, 4294967295]"])
     if not isinstance(t.max_reference_steps, int) or t.max_reference_steps < 1000:
         where = t.path or "max_reference_steps"
         raise ScenarioError(
