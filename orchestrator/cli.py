@@ -54,7 +54,9 @@ def _one_scenario(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=c.cmd_run)
 
-    p = sub.add_parser("reference", help="solve the scenario's closed loop as one ODE (solve_ivp)")
+    p = sub.add_parser(
+        "reference", help="solve the scenario's closed loop as one ODE (DOP853, compiled; or solve_ivp)"
+    )
     p.add_argument("scenario")
     p.add_argument("--out", help="output folder (default runs/<scenario>-reference-<timestamp>/)")
     _overwrite(p)

@@ -82,7 +82,10 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
         how = f"Co-simulation, {m['algorithm']}, step {m['step']} s, {m['start_time']}–{m['stop_time']} s"
     else:
         r = meta["reference"]
-        how = f"Monolithic reference, solve_ivp {r['method']}, rtol {r['rtol']:g}, {r['rhs_calls']} rhs calls"
+        solver = r.get(
+            "integrator", "scipy solve_ivp"
+        )  # "pneucosim kernels" (the compiled DOP853) by default
+        how = f"Monolithic reference, {solver} {r['method']}, rtol {r['rtol']:g}, {r['rhs_calls']} rhs calls"
     lines += [
         f"{how}; wall time {meta['run']['wall_time']:.2f} s.",
         "",
