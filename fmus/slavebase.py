@@ -23,33 +23,29 @@ import dataclasses
 import json
 import math
 
-try:  # inside an FMU: the pythonfmu runtime bundled with this very FMU, under its package (see builder.py)
-    from .._pythonfmu import (
-        DefaultExperiment,
-        Fmi2Causality,
-        Fmi2Initial,
-        Fmi2Slave,
-        Fmi2Variability,
-        Integer,
-        Real,
-        String,
-    )
-    from .._pythonfmu.enums import Fmi2Status
-except ImportError:  # read from an installed pneucosim, outside any FMU
-    from pythonfmu import (
-        DefaultExperiment,
-        Fmi2Causality,
-        Fmi2Initial,
-        Fmi2Slave,
-        Fmi2Variability,
-        Integer,
-        Real,
-        String,
-    )
-    from pythonfmu.enums import Fmi2Status
-
 from . import units
 from .validation import FAULT_CODES, InputError, ParameterError, StateError
+
+try:  # inside an FMU: the pythonfmu runtime bundled with this very FMU, under its package (see builder.py)
+    from .. import _pythonfmu as _runtime
+    from .._pythonfmu.enums import Fmi2Status
+except ImportError:  # read from an installed pneucosim, outside any FMU
+    import pythonfmu as _runtime
+    from pythonfmu.enums import Fmi2Status
+
+DefaultExperiment, Fmi2Slave, Real, Integer, String = (
+    _runtime.DefaultExperiment,
+    _runtime.Fmi2Slave,
+    _runtime.Real,
+    _runtime.Integer,
+    _runtime.String,
+)
+Fmi2Causality, Fmi2Initial, Fmi2Variability = (
+    _runtime.Fmi2Causality,
+    _runtime.Fmi2Initial,
+    _runtime.Fmi2Variability,
+)
+
 
 _KIND = {float: Real, int: Integer, str: String}
 

@@ -160,15 +160,7 @@ def _float64_connections(data: bytes) -> bytes:
 
 
 def _calculated_outputs(data: bytes) -> bytes:
-    """The toolbox declares its outputs ``initial="exact"`` with a start value, yet lists them as initial
-    unknowns (FMI 2.0 forbids both at once; fmpy's validation flags it): they are computed from the embedded
-    FMUs, so declare them ``calculated``, without a start value."""
-    import xml.etree.ElementTree as ET
+    """The toolbox's outputs declared as computed (``pneucosim export-fmu`` writes its containers so too)."""
+    from pneucosim.orchestrator.studies.fmu_export import _calculated_outputs as calculated
 
-    root = ET.fromstring(data)
-    for v in root.iter("ScalarVariable"):
-        if v.get("causality") == "output":
-            v.set("initial", "calculated")
-            for kind in v:
-                kind.attrib.pop("start", None)
-    return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
+    return calculated(data)

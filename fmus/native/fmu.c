@@ -126,6 +126,15 @@ static void problem(Instance *c, Problems *ps, const char *fmt, ...)
     logf_(c, fmi2Error, "invalid_parameter", "%s: invalid parameter %s", c->name, ps->text);
 }
 
+/* validation.require: one problem, the message formatted with the two values' reprs, unless ok */
+static void require(Instance *log, Problems *ps, int ok, const char *fmt, double a, double b)
+{
+    if (ok) return;
+    char ra[64], rb[64];
+    repr(a, ra, sizeof ra), repr(b, rb, sizeof rb);
+    problem(log, ps, fmt, ra, rb);
+}
+
 static int is_integer_var(const PncVariable *v) { return v->type == PNC_INTEGER; }
 
 static void value_repr(const PncVariable *v, double x, char *buf, size_t n)
@@ -219,16 +228,11 @@ static const char *const STATE_NAMES[5] = {"z_s", "zdot_s", "z_u", "zdot_u", "P"
 static int cross_checks(Instance *c, Instance *log)
 {
     Problems ps = {{0}, 0};
-    char a[64], b[64];
-    if (!(num(c, "dm_s") < num(c, "m_s0"))) {
-        repr(num(c, "dm_s"), a, sizeof a), repr(num(c, "m_s0"), b, sizeof b);
-        problem(log, &ps, "PlantParams.dm_s = %s: must be < m_s0 = %s (the mass must stay positive)", a, b);
-    }
-    if (!(num(c, "z_as0") + num(c, "z_s_init") - num(c, "z_u_init") > 0)) {
-        repr(num(c, "z_s_init"), a, sizeof a), repr(num(c, "z_u_init"), b, sizeof b);
-        problem(log, &ps, "PlantParams.z_s_init = %s, z_u_init = %s: the initial bellow height z_as0 + "
-                "z_s_init - z_u_init must be > 0", a, b);
-    }
+    require(log, &ps, num(c, "dm_s") < num(c, "m_s0"),
+            "PlantParams.dm_s = %s: must be < m_s0 = %s (the mass must stay positive)", num(c, "dm_s"), num(c, "m_s0"));
+    require(log, &ps, num(c, "z_as0") + num(c, "z_s_init") - num(c, "z_u_init") > 0,
+            "PlantParams.z_s_init = %s, z_u_init = %s: the initial bellow height z_as0 + z_s_init - z_u_init must "
+            "be > 0", num(c, "z_s_init"), num(c, "z_u_init"));
     return ps.count;
 }
 
@@ -316,11 +320,8 @@ static int outputs(Instance *c, double t, double *out)
 static int cross_checks(Instance *c, Instance *log)
 {
     Problems ps = {{0}, 0};
-    char a[64], b[64];
-    if (!(num(c, "P_s") > num(c, "P_atm"))) {
-        repr(num(c, "P_s"), a, sizeof a), repr(num(c, "P_atm"), b, sizeof b);
-        problem(log, &ps, "ValveParams.P_s = %s: the supply pressure must exceed P_atm = %s", a, b);
-    }
+    require(log, &ps, num(c, "P_s") > num(c, "P_atm"), "ValveParams.P_s = %s: the supply pressure must exceed "
+            "P_atm = %s", num(c, "P_s"), num(c, "P_atm"));
     return ps.count;
 }
 
@@ -356,11 +357,8 @@ static int outputs(Instance *c, double t, double *out)
 static int cross_checks(Instance *c, Instance *log)
 {
     Problems ps = {{0}, 0};
-    char a[64], b[64];
-    if (!(num(c, "n_max") > num(c, "n_min"))) {
-        repr(num(c, "n_max"), a, sizeof a), repr(num(c, "n_min"), b, sizeof b);
-        problem(log, &ps, "RoadParams.n_max = %s: must exceed n_min = %s", a, b);
-    }
+    require(log, &ps, num(c, "n_max") > num(c, "n_min"), "RoadParams.n_max = %s: must exceed n_min = %s",
+            num(c, "n_max"), num(c, "n_min"));
     return ps.count;
 }
 
@@ -413,19 +411,14 @@ static int outputs(Instance *c, double t, double *out)
 static int cross_checks(Instance *c, Instance *log)
 {
     Problems ps = {{0}, 0};
-    char a[64], b[64];
-    if (!(num(c, "lambda_inf") < num(c, "lambda_0"))) {
-        repr(num(c, "lambda_inf"), a, sizeof a), repr(num(c, "lambda_0"), b, sizeof b);
-        problem(log, &ps, "ControllerGains.lambda_inf = %s: must be < lambda_0 = %s", a, b);
-    }
-    if (!(num(c, "a1") * num(c, "a2") > num(c, "a3"))) {
-        repr(num(c, "a3"), a, sizeof a), repr(num(c, "a1") * num(c, "a2"), b, sizeof b);
-        problem(log, &ps, "ControllerGains.a3 = %s: the observer (29) needs a1*a2 > a3 (Hurwitz A), a1*a2 = %s",
-                a, b);
-    }
+    require(log, &ps, num(c, "lambda_inf") < num(c, "lambda_0"), "ControllerGains.lambda_inf = %s: must be < "
+            "lambda_0 = %s", num(c, "lambda_inf"), num(c, "lambda_0"));
+    require(log, &ps, num(c, "a1") * num(c, "a2") > num(c, "a3"), "ControllerGains.a3 = %s: the observer (29) "
+            "needs a1*a2 > a3 (Hurwitz A), a1*a2 = %s", num(c, "a3"), num(c, "a1") * num(c, "a2"));
     if (!(num(c, "guard_fraction") < 1.0)) {
-        repr(num(c, "guard_fraction"), a, sizeof a);
-        problem(log, &ps, "ControllerGains.guard_fraction = %s: must be < 1", a);
+        char r[64];
+        repr(num(c, "guard_fraction"), r, sizeof r);
+        problem(log, &ps, "ControllerGains.guard_fraction = %s: must be < 1", r);
     }
     return ps.count;
 }
