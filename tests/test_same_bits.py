@@ -93,7 +93,9 @@ def test_the_iso_road_and_only_the_road_ignores_the_forced_kernels():
     assert len(set(values.values())) == 1, values
     # two forced kernels, so that the check holds whatever this process's environment forces already
     dots = {name: v[1] for name, v in runs.items()}
-    assert dots["Prescott, no numpy SIMD"] != dots["SandyBridge, no AVX-512"], "OPENBLAS_CORETYPE had no effect"
+    assert dots["Prescott, no numpy SIMD"] != dots["SandyBridge, no AVX-512"], (
+        "OPENBLAS_CORETYPE had no effect"
+    )
 
 
 def test_the_iso_road_is_summed_in_index_order():
