@@ -89,14 +89,17 @@ def table(data: dict) -> str:
             "",
         ),
     ]
-    lines = [
+    return _markdown(
         f"Measured {machine['date'][:10]} on {machine['cpus']} cores, CPython {machine['python']}, "
         f"kernels {machine['kernels'].split(' ')[0]}; medians, ratios from one run "
         "(`benchmarks/recorded/`).",
-        "",
-        "| figure | measured | target |",
-        "|---|---|---|",
-    ]
+        rows,
+    )
+
+
+def _markdown(intro: str, rows: list) -> str:
+    """``intro``, then the rows as a figure / measured / target table."""
+    lines = [intro, "", "| figure | measured | target |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     return "\n".join(lines) + "\n"
 
@@ -134,16 +137,12 @@ def native_table(data: dict) -> str:
             "",
         ),
     ]
-    lines = [
+    return _markdown(
         f"Measured {m['date'][:10]} on {m['cpus']} cores, CPython {m['python']}; per macro step (h = 1 ms, "
         f"{b['stop_time']:g} s, zero-order hold), medians of {b['repeats']} interleaved runs, ratios from that run "
         "(`benchmarks/bench_native.py`).",
-        "",
-        "| figure | measured | target |",
-        "|---|---|---|",
-    ]
-    lines += [f"| {a} | {b_} | {c} |" for a, b_, c in rows]
-    return "\n".join(lines) + "\n"
+        rows,
+    )
 
 
 def render(text: str, data: dict) -> str:
