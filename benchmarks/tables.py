@@ -6,11 +6,16 @@
 ``benchmarks/results/`` holds the last run on this machine (not committed); ``benchmarks/recorded/`` the run
 the documentation quotes (committed, with its machine and versions). ``tests/test_docs.py`` checks that
 every table is what the recorded JSON renders.
+
+``--record`` takes a benchmark's results only where they change a figure the tables show: a run whose
+figures round to the recorded ones (only its date, its raw wall times or the kernel library's name differ)
+leaves ``recorded/`` and the pages byte for byte as they are. A page is rewritten only when its text changes.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import re
 import shutil
@@ -145,6 +150,37 @@ def native_table(data: dict) -> str:
     )
 
 
+def figures(data: dict) -> tuple[str, str]:
+    """What the pages quote from ``data``, the dates of measurement aside: two runs that give the same
+    figures are the same result."""
+    data = copy.deepcopy(data)
+    for bench in data.values():
+        if isinstance(bench.get("machine"), dict):
+            bench["machine"]["date"] = ""
+    return table(data), native_table(data)
+
+
+def record(results: Path = RESULTS, recorded: Path = RECORDED) -> list[str]:
+    """Copy each benchmark's results from ``results`` to ``recorded`` where it changes the figures (or
+    nothing is recorded yet); the names of those copied. ``FileNotFoundError`` names a missing result."""
+    recorded.mkdir(exist_ok=True)
+    current = {}
+    for name in BENCHES:
+        try:
+            current[name] = json.loads((recorded / f"{name}.json").read_text())
+        except FileNotFoundError:
+            current[name] = None
+    copied = []
+    for name in BENCHES:
+        new = json.loads((results / f"{name}.json").read_text())
+        trial = {**current, name: new}
+        if current[name] is None or None in trial.values() or figures(trial) != figures(current):
+            shutil.copyfile(results / f"{name}.json", recorded / f"{name}.json")
+            current[name] = new
+            copied.append(name)
+    return copied
+
+
 def render(text: str, data: dict) -> str:
     text = BLOCK.sub(lambda mt: mt.group(1) + table(data) + mt.group(2), text)
     return NATIVE_BLOCK.sub(lambda mt: mt.group(1) + native_table(data) + mt.group(2), text)
@@ -168,17 +204,25 @@ def main(argv=None) -> int:
     ap.add_argument("--record", action="store_true", help="copy benchmarks/results/*.json to recorded/ first")
     a = ap.parse_args(argv)
     if a.record:
-        RECORDED.mkdir(exist_ok=True)
+        try:
+            copied = record()
+        except FileNotFoundError as exc:
+            print(f"tables.py --record: no result {exc.filename}: run the benchmark first", file=sys.stderr)
+            return 2
         for name in BENCHES:
-            shutil.copyfile(RESULTS / f"{name}.json", RECORDED / f"{name}.json")
+            print(
+                f"{'recorded' if name in copied else 'unchanged (same figures)'}: benchmarks/recorded/{name}.json"
+            )
     data = load()
     for page in PAGES:
         text = page.read_text()
         if not BLOCK.search(text):
             print(f"{page}: no <!-- bench:performance:begin/end --> block", file=sys.stderr)
             return 2
-        page.write_text(render_page(page, text, data))
-        print(f"wrote {page.relative_to(ROOT)}")
+        new = render_page(page, text, data)
+        if new != text:
+            page.write_text(new)
+        print(f"{'wrote' if new != text else 'unchanged'} {page.relative_to(ROOT)}")
     return 0
 
 
