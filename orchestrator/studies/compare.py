@@ -28,22 +28,28 @@ LABELS = {
     "tuned": "Proposed (tuned)",
     "lqr": "LQR (full state)",
 }
-#: (key, column title, format)
+#: (key, format) of the table's columns; titles and units from ``metrics.METRICS``
 COLUMNS = (
-    ("rms_acceleration", "RMS acc. [m/s²]", "{:.3f}"),
-    ("rms_acceleration_after_2s", "RMS acc. t>2 s [m/s²]", "{:.3f}"),
-    ("reduction_vs_passive", "reduction vs passive [%]", "{:+.1f}"),
-    ("wk_rms_acceleration", "W_k RMS acc. [m/s²]", "{:.3f}"),
-    ("max_abs_rsd", "max abs RSD", "{:.2f}"),
-    ("max_abs_rsd_after_2s", "max abs RSD t>2 s", "{:.2f}"),
-    ("max_rtf", "max RTF", "{:.2f}"),
-    ("rms_command", "RMS u [V]", "{:.3g}"),
-    ("max_abs_command", "max abs u [V]", "{:.3g}"),
-    ("rms_applied_voltage", "RMS u applied [V]", "{:.2f}"),
-    ("max_abs_applied_voltage", "max abs u applied [V]", "{:.2f}"),
-    ("settling_time", "abs z_s < 1 mm from [s]", "{:.2f}"),
-    ("ppf_violations", "PPF violations", "{}"),
+    ("rms_acceleration", "{:.3f}"),
+    ("rms_acceleration_after_2s", "{:.3f}"),
+    ("reduction_vs_passive", "{:+.1f}"),
+    ("wk_rms_acceleration", "{:.3f}"),
+    ("max_abs_rsd", "{:.2f}"),
+    ("max_abs_rsd_after_2s", "{:.2f}"),
+    ("max_rtf", "{:.2f}"),
+    ("rms_command", "{:.3g}"),
+    ("max_abs_command", "{:.3g}"),
+    ("rms_applied_voltage", "{:.2f}"),
+    ("max_abs_applied_voltage", "{:.2f}"),
+    ("settling_time", "{:.2f}"),
+    ("ppf_violations", "{}"),
 )
+
+
+def title(key: str) -> str:
+    """A column's title: the metric's short label and its unit."""
+    d = metrics.METRICS[key]
+    return f"{d.short} [{d.unit}]"
 
 
 def variant_scenario(sc: Scenario, variant: str, controller: str = "controller") -> Scenario:
@@ -53,20 +59,26 @@ def variant_scenario(sc: Scenario, variant: str, controller: str = "controller")
 
 
 def _metrics(run) -> dict:
+    """``metrics.compute``'s, the maxima after 2 s, and what the table needs to say "never" and give the
+    counts' fractions (``end_time``, ``count_totals``)."""
     m = metrics.compute(run.signals)
-    after = run.signals["time"] >= 2.0
+    t = run.signals["time"]
+    after = t >= 2.0
     if "plant.RSD" in run.signals and after.any():
         m["max_abs_rsd_after_2s"] = float(abs(run.signals["plant.RSD"][after]).max())
         m["max_rtf_after_2s"] = float(abs(run.signals["plant.RTF"][after]).max())
     m["complete"], m["error"] = run.complete, run.error
+    m["end_time"] = float(t[-1]) if len(t) else None
+    m["count_totals"] = report.count_totals(run)
     return m
 
 
 def _reductions(results: dict):
     ref = results.get("passive", {}).get("rms_acceleration")
     for m in results.values():
-        if ref and m.get("rms_acceleration") is not None:
-            m["reduction_vs_passive"] = 100.0 * (1.0 - m["rms_acceleration"] / ref)
+        red = metrics.reduction(m.get("rms_acceleration"), ref)
+        if red is not None:
+            m["reduction_vs_passive"] = red
 
 
 def tuned_scenario(sc: Scenario, tuned: Path, controller: str = "controller") -> Scenario:
@@ -137,7 +149,8 @@ def agreement(result: dict) -> dict:
 
 def agreement_table(result: dict) -> str:
     lines = [
-        "| variant | co-simulation RMS acc. [m/s²] | reference RMS acc. [m/s²] | co-simulation vs reference |",
+        "| variant | co-simulation RMS acc. [m/s²] | reference RMS acc. [m/s²] | co-simulation vs reference [%] "
+        "(positive: co-simulation higher) |",
         "|---|---|---|---|",
     ]
     for v, d in agreement(result).items():
@@ -154,17 +167,34 @@ def flagged(result: dict) -> list[str]:
 
 def _cell(m: dict, key: str, fmt: str) -> str:
     v = m.get(key)
+    if key == "settling_time":
+        v = metrics.settled(v, m.get("end_time"))
+        return "never" if v is None else fmt.format(v)
     if v is None:
-        return "never" if key == "settling_time" else "—"
+        return "—"
+    total = (m.get("count_totals") or {}).get(key)
+    if total:
+        return f"{fmt.format(v)} ({100.0 * v / total[0]:.1f} %)"
     return fmt.format(v)
 
 
 def table(result: dict, which: str = "variants") -> str:
-    lines = ["| variant | " + " | ".join(c[1] for c in COLUMNS) + " |", "|---" * (len(COLUMNS) + 1) + "|"]
+    lines = [
+        "| variant | " + " | ".join(title(k) for k, _ in COLUMNS) + " |",
+        "|---" * (len(COLUMNS) + 1) + "|",
+    ]
     for v, m in result[which].items():
         name = LABELS.get(v, v) + ("" if m.get("complete") else " (incomplete)")
-        lines.append(f"| {name} | " + " | ".join(_cell(m, k, f) for k, _, f in COLUMNS) + " |")
+        lines.append(f"| {name} | " + " | ".join(_cell(m, k, f) for k, f in COLUMNS) + " |")
     return "\n".join(lines)
+
+
+def conventions() -> str:
+    """What the tables' signs, counts and "never" mean, stated once above them."""
+    return (
+        f"{metrics.REDUCTION_RULE}. {report.settling_rule()} PPF violations [count]: in brackets, the count's "
+        "fraction of the controller's RK4 sub-steps (co-simulation) or of the output intervals (reference)."
+    )
 
 
 def claims(result: dict) -> str:
@@ -178,29 +208,47 @@ def claims(result: dict) -> str:
     if len(texts) > 1:
         head += " pneucosim monolithic reference |"
         sep += "---|"
-    lines = [head, sep]
+    lines = [
+        "The paper's claims beside pneucosim's; a reduction vs passive [%] is positive where the RMS body "
+        "acceleration is lower than the passive car's (better), the paper's as pneucosim's.",
+        "",
+        head,
+        sep,
+    ]
     for i, (a, b, _) in enumerate(texts[0]):
         lines.append(f"| {a} | {b} | " + " | ".join(t[i][2] for t in texts) + " |")
     return "\n".join(lines)
+
+
+#: the paper's RMS body acceleration reduction, proposed vs passive [%] (its "70.6 % lower")
+PAPER_REDUCTION = 70.6
+
+
+def vs_passive(red: float) -> str:
+    """A reduction vs passive [%] in the tables' convention, and what it means in words."""
+    text = f"{red:+.1f} %"
+    if round(red, 1) == 0:
+        return f"{text} (as passive)"
+    return f"{text} ({'lower' if red > 0 else 'higher'} than passive)"
 
 
 def _claims(r: dict) -> list:
     p = r["proposed"]
     by_acc = sorted(PAPER_VARIANTS, key=lambda v: r[v]["rms_acceleration"])
     by_u = sorted([v for v in PAPER_VARIANTS if v != "passive"], key=lambda v: r[v]["rms_command"])
-    settle = p.get("settling_time")
+    settle = metrics.settled(p.get("settling_time"), p.get("end_time"))
     rows = [
         (
-            "RMS body acceleration, proposed vs passive",
-            "70.6 % lower",
-            f"{p['reduction_vs_passive']:+.1f} % "
-            f"({p['rms_acceleration']:.3f} vs {r['passive']['rms_acceleration']:.3f} m/s²)",
+            "RMS body acceleration, proposed vs passive: reduction [%]",
+            vs_passive(PAPER_REDUCTION),
+            f"{vs_passive(p['reduction_vs_passive'])}: "
+            f"{p['rms_acceleration']:.3f} vs {r['passive']['rms_acceleration']:.3f} m/s²",
         ),
         (
             "convergence of z_s",
             "to zero by t ≈ 2.0 s",
-            "abs z_s < 1 mm for good from "
-            + (f"t = {settle:.2f} s" if settle is not None else "never (within the run)"),
+            f"abs z_s < 1 mm for good (for at least {metrics.SETTLE_HOLD:g} s before the end of the run): "
+            + (f"from t = {settle:.2f} s" if settle is not None else "never"),
         ),
         (
             "RSD < 1 (proposed)",
@@ -219,9 +267,9 @@ def _claims(r: dict) -> list:
         rows.insert(
             1,
             (
-                "RMS body acceleration, full-state LQR (linear, this valve inverted) vs passive",
+                "RMS body acceleration, full-state LQR (linear, this valve inverted) vs passive: reduction [%]",
                 "—",
-                f"{q['reduction_vs_passive']:+.1f} % ({q['rms_acceleration']:.3f} m/s²); "
+                f"{vs_passive(q['reduction_vs_passive'])}: {q['rms_acceleration']:.3f} m/s²; "
                 f"{LABELS[best]} at {r[best]['rms_acceleration'] / q['rms_acceleration']:.2f}× the LQR's",
             ),
         )
@@ -230,9 +278,9 @@ def _claims(r: dict) -> list:
         rows.insert(
             1,
             (
-                "RMS body acceleration, proposed **tuned** (`pneucosim tune`) vs passive",
+                "RMS body acceleration, proposed **tuned** (`pneucosim tune`) vs passive: reduction [%]",
                 "—",
-                f"{t['reduction_vs_passive']:+.1f} % ({t['rms_acceleration']:.3f} m/s²)",
+                f"{vs_passive(t['reduction_vs_passive'])}: {t['rms_acceleration']:.3f} m/s²",
             ),
         )
     return rows
@@ -241,6 +289,8 @@ def _claims(r: dict) -> list:
 def markdown_block(result: dict) -> str:
     parts = [
         f"Scenario `{result['scenario']}`: {result['description']}",
+        "",
+        conventions(),
         "",
         f"Co-simulation ({result['algorithm']}, h = {result['step']:g} s):",
         "",

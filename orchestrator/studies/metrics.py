@@ -9,11 +9,15 @@ high-pass at f1 = 0.4 Hz and low-pass at f2 = 100 Hz, Q = 1/sqrt(2)), an acceler
     H_s = (s^2 + w5 s/Q5 + w5^2) / (s^2 + w6 s/Q6 + w6^2)
 
 The weighted RMS applies the filter to the recorded acceleration (bilinear transform at the recording rate).
+
+``METRICS`` says how every report shows a metric: its label, its unit and whether a reduction against the
+passive car means anything; ``reduction`` and ``REDUCTION_RULE`` are the one sign convention of every table.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -51,6 +55,63 @@ NAMES = (
     "samples",
     "duration",
 )
+
+
+@dataclass(frozen=True)
+class Metric:
+    """How a report shows one metric."""
+
+    label: str  #: what it is, for people
+    short: str  #: its column title in a wide table
+    unit: str  #: SI unit, ``-`` for a ratio, ``count`` for an event count
+    #: lower is better (ride comfort, handling), so a reduction against the passive car is shown
+    lower_is_better: bool = False
+
+
+#: every metric a report shows: those of ``compute`` (``NAMES``) and the few ``compare`` adds
+METRICS = {
+    "rms_acceleration": Metric("RMS body acceleration", "RMS acc.", "m/s²", True),
+    "rms_acceleration_after_2s": Metric(
+        "RMS body acceleration after t = 2 s", "RMS acc. t>2 s", "m/s²", True
+    ),
+    "wk_rms_acceleration": Metric(
+        "RMS body acceleration, ISO 2631-1 W_k weighted", "W_k RMS acc.", "m/s²", True
+    ),
+    "wk_rms_acceleration_after_2s": Metric(
+        "RMS body acceleration, W_k weighted, after t = 2 s", "W_k RMS acc. t>2 s", "m/s²", True
+    ),
+    "max_abs_rsd": Metric("max abs relative suspension deflection (RSD)", "max abs RSD", "-", True),
+    "max_abs_rsd_after_2s": Metric("max abs RSD after t = 2 s", "max abs RSD t>2 s", "-", True),
+    "max_rtf": Metric("max abs relative tire force (RTF)", "max RTF", "-", True),
+    "max_rtf_after_2s": Metric("max abs RTF after t = 2 s", "max RTF t>2 s", "-", True),
+    "rms_command": Metric("RMS control command u", "RMS u", "V"),
+    "max_abs_command": Metric("max abs control command u", "max abs u", "V"),
+    "rms_applied_voltage": Metric("RMS voltage the valve applies", "RMS u applied", "V"),
+    "max_abs_applied_voltage": Metric("max abs voltage the valve applies", "max abs u applied", "V"),
+    "settling_time": Metric("settling time (abs z_s < 1 mm for good)", "abs z_s < 1 mm from", "s"),
+    "ppf_violations": Metric("PPF bound broken", "PPF violations", "count"),
+    "guard_active": Metric("theta_G guard active", "theta_G guard active", "count"),
+    "ppf_violations_sampled": Metric("samples outside the PPF bounds", "samples outside PPF", "count"),
+    "samples": Metric("recorded samples", "samples", "count"),
+    "duration": Metric("recorded duration", "duration", "s"),
+    "reduction_vs_passive": Metric(
+        "reduction of RMS body acceleration vs passive", "reduction vs passive", "%"
+    ),
+}
+
+#: the one sign convention of every report's table, stated in its header
+REDUCTION_RULE = (
+    "reduction vs passive [%] = 100 · (1 − value / passive value): positive means lower than the passive car, "
+    "which is better for these metrics; negative means higher (worse)"
+)
+
+
+def reduction(value: float | None, passive: float | None) -> float | None:
+    """``100 (1 - value / passive)`` [%]: positive where ``value`` is lower than the passive car's; None where
+    either is missing or the passive value is zero (nothing to reduce)."""
+    if value is None or not passive:
+        return None
+    return 100.0 * (1.0 - value / passive)
 
 
 def wk_sections() -> list[tuple[list[float], list[float]]]:
@@ -104,8 +165,20 @@ def rms(x) -> float:
     return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
 
 
+#: ``settling_time``'s band on abs z_s [m]
+SETTLE_BAND = 1e-3
+#: how long a signal must stay inside the band before the run ends for a report to call it settled [s]: one
+#: period of the paper's 1 Hz road; the Table 2 limit cycle passes through the band about every 0.5 s
+SETTLE_HOLD = 1.0
+
+
 def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
-    """First time after which ``|x|`` stays below ``band`` to the end; None if it never settles."""
+    """First time after which ``|x|`` stays below ``band`` to the end; None if it never settles.
+
+    This is the last entry into the band, however late: a limit cycle that crosses zero 27 ms before the end
+    of a 10 s run gives 9.973 s. Reports show ``settled`` instead, which asks for ``SETTLE_HOLD`` inside the
+    band before the end; ``metrics.json`` keeps this value as it was.
+    """
     outside = np.nonzero(np.abs(x) >= band)[0]
     if outside.size == 0:
         return float(t[0])
@@ -113,7 +186,16 @@ def settling_time(t: np.ndarray, x: np.ndarray, band: float) -> float | None:
     return None if last + 1 >= len(t) else float(t[last + 1])
 
 
-def compute(signals: dict, *, transient: float = 2.0, settle_band: float = 1e-3) -> dict:
+def settled(settling, end_time: float | None, hold: float = SETTLE_HOLD) -> float | None:
+    """The settling time a report shows: ``settling`` (``settling_time``'s value) where the signal then stays
+    inside the band for at least ``hold`` [s] before the run ends at ``end_time`` [s]; None ("never") where it
+    never enters the band for good or enters it too late to show that it stays."""
+    if settling is None or end_time is None or end_time - settling < hold:
+        return None
+    return settling
+
+
+def compute(signals: dict, *, transient: float = 2.0, settle_band: float = SETTLE_BAND) -> dict:
     """Metrics of one run (None where the signal was not recorded or the run is empty)."""
     t = signals["time"]
     out = {}

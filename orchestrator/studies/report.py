@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from . import metrics as _metrics
+
 
 def pyplot():
     """matplotlib, imported when a figure is drawn (half a second: a run's report needs it only there)."""
@@ -61,16 +63,121 @@ def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None, prefix: st
     return files
 
 
-def _fmt(v) -> str:
+#: masters whose communication step is fixed, so that the controller's sub-steps can be counted afterwards
+FIXED_STEP = ("jacobi", "gauss-seidel")
+
+
+def closed_loop(sc):
+    """The scenario's closed loop as the monolithic reference builds it, or None where the reference does not
+    know the system (not the four pneucosim components)."""
+    from ..engine.errors import ScenarioError
+    from .closed_loop import build
+
+    try:
+        return build(sc)
+    except ScenarioError:
+        return None
+
+
+def count_totals(result, loop=None) -> dict:
+    """What each event count of ``result`` is out of: ``{metric: (total, what)}``.
+
+    The co-simulated controller counts its RK4 sub-steps, ``substeps(h_c, max_internal_step)`` in each of its
+    communication steps ``h_c`` (the master step times the controller's rate), which only a fixed-step master
+    makes known afterwards; the reference counts its output intervals (``ClosedLoop.event_counters``);
+    ``ppf_violations_sampled`` counts recorded samples. ``loop``: ``closed_loop(result.scenario)``, if built.
+    """
+    from ...fmus.integrators import substeps
+
+    t = result.signals["time"]
+    out = {"ppf_violations_sampled": (len(t), "samples")} if len(t) else {}
+    if len(t) < 2:
+        return out
+    meta, sc = result.metadata, result.scenario
+    if "reference" in meta:
+        total, what = len(t) - 1, "output intervals"
+    elif meta.get("master", {}).get("algorithm") in FIXED_STEP:
+        loop = loop or closed_loop(sc)
+        if loop is None:
+            return out
+        h = sc.step * sc.rates.get(loop.roles["controller"], 1)
+        total = round(float(t[-1] - t[0]) / h) * substeps(h, loop.g.max_internal_step)
+        what = "controller sub-steps"
+    else:
+        return out
+    out["ppf_violations"] = out["guard_active"] = (total, what)
+    return out
+
+
+def passive_baseline(result, loop) -> tuple[dict | None, str]:
+    """``(metrics, source)``: the passive car on ``result``'s scenario (the controller variant "passive"),
+    solved by the monolithic reference, a fraction of a co-simulation's cost, and a sentence that says where
+    the numbers come from; ``(None, why)`` where there is none (the run is the passive car, or the reference
+    does not know the system). The metrics carry ``end_time`` and ``count_totals`` for the table."""
+    from . import compare, reference
+
+    if loop is None:
+        return None, "No passive baseline: the monolithic reference does not know this system."
+    if loop.g.variant == "passive":
+        return None, "This run is the passive car: no passive baseline beside it."
+    run = reference.simulate(compare.variant_scenario(result.scenario, "passive", loop.roles["controller"]))
+    m = _metrics.compute(run.signals)
+    m["end_time"] = float(run.signals["time"][-1]) if len(run.signals["time"]) else None
+    m["count_totals"] = count_totals(run)
+    r = run.metadata["reference"]
+    source = (
+        f'Passive baseline: the same scenario with the controller variant "passive", solved by the monolithic '
+        f"reference ({r['integrator']} {r['method']}, rtol {r['rtol']:g}), not co-simulated."
+    )
+    if not run.complete:
+        source += f" **The baseline is incomplete**: {run.error}"
+    return m, source
+
+
+def value_text(key: str, m: dict, totals: dict | None = None, end_time: float | None = None) -> str:
+    """One metric of ``m`` as a report shows it: a count with its fraction of ``totals``' total, a settling
+    time that ``metrics.settled`` rejects (or none) as "never", a missing value as "—"."""
+    v = m.get(key)
+    if key == "settling_time":
+        v = _metrics.settled(v, end_time)
+        return "never" if v is None else f"{v:.4g}"
     if v is None:
-        return "never"
+        return "—"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if (totals or {}).get(key) and not isinstance(v, float):
+        total, what = totals[key]
+        return f"{v} of {total} {what} ({100.0 * v / total:.1f} %)"
     if isinstance(v, float):
         return f"{v:.4g}"
     return str(v)
 
 
+def metrics_table(m: dict, totals: dict, end_time, passive: dict | None = None) -> list[str]:
+    """The run's metrics, with units, beside the passive car's and the reduction against it (``passive``,
+    from ``passive_baseline``), in Markdown lines."""
+    head = "| metric | key in metrics.json | unit | this run |"
+    if passive is not None:
+        head += " passive (monolithic reference) | reduction vs passive [%] |"
+    lines = [head, "|---" * (head.count("|") - 1) + "|"]
+    for key, v in m.items():
+        if key == "events":
+            continue
+        d = _metrics.METRICS.get(key, _metrics.Metric(key, key, "—"))
+        row = f"| {d.label} | `{key}` | {d.unit} | {value_text(key, m, totals, end_time)} |"
+        if passive is not None:
+            red = _metrics.reduction(v, passive.get(key)) if d.lower_is_better else None
+            row += (
+                f" {value_text(key, passive, passive['count_totals'], passive['end_time'])} |"
+                f" {'—' if red is None else f'{red:+.1f}'} |"
+            )
+        lines.append(row)
+    return lines
+
+
 def run_report(result, metrics: dict, out_dir: Path) -> Path:
-    """``report.md`` with the run's metrics and its five figures."""
+    """``report.md`` with the run's metrics (units, fractions of counts, "never" for a settling time the run
+    does not show), the passive car's beside them with the reduction against it, and the five figures."""
     out_dir = Path(out_dir)
     files = figures({result.scenario.name: result.signals}, out_dir)
     meta = result.metadata
@@ -86,22 +193,55 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
             "integrator", "scipy solve_ivp"
         )  # "pneucosim kernels" (the compiled DOP853) by default
         how = f"Monolithic reference, {solver} {r['method']}, rtol {r['rtol']:g}, {r['rhs_calls']} rhs calls"
-    lines += [
-        f"{how}; wall time {meta['run']['wall_time']:.2f} s.",
-        "",
-        "| metric | value |",
-        "|---|---|",
-    ]
-    lines += [f"| {k} | {_fmt(v)} |" for k, v in metrics.items() if k != "events"]
+    loop = closed_loop(result.scenario)
+    passive, source = passive_baseline(result, loop)
+    t = result.signals["time"]
+    end_time = float(t[-1]) if len(t) else None
+    lines += [f"{how}; wall time {meta['run']['wall_time']:.2f} s.", "", source, ""]
+    if passive is not None:
+        lines += [f"{_metrics.REDUCTION_RULE}; shown where lower is better.", ""]
+    totals = count_totals(result, loop)
+    lines += metrics_table(metrics, totals, end_time, passive)
+    lines += ["", _settling_note(metrics.get("settling_time"), end_time)]
     if meta.get("events"):
-        lines += ["", "Events:", ""] + [
-            f"- **{e['event']}**: "
-            + ", ".join(f"{k} {v}" for k, v in e.items() if k not in ("event", "detail"))
-            for e in meta["events"]
-        ]
+        lines += ["", "Events:", ""] + [_event_line(e, totals) for e in meta["events"]]
     lines.append("")
     for f in files:
         lines += [f"![{f.stem}]({f.name})", ""]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def settling_rule() -> str:
+    """The rule by which every report calls a run settled, in words."""
+    return (
+        f"Settling time: the first time after which abs z_s stays below {_metrics.SETTLE_BAND * 1e3:g} mm to the "
+        f'end of the run, and for at least {_metrics.SETTLE_HOLD:g} s before that end; "never" otherwise.'
+    )
+
+
+def _settling_note(raw, end_time) -> str:
+    note = settling_rule()
+    if raw is not None and _metrics.settled(raw, end_time) is None:
+        note += (
+            f" `metrics.json`'s `settling_time` is the last entry into the band, however late: {raw:.4g} s "
+            f"here, {end_time - raw:.3g} s before the end."
+        )
+    return note
+
+
+def _event_line(e: dict, totals: dict) -> str:
+    """One event of the run's metadata; a controller counter's count with its fraction, as in the table."""
+    from .cosim import _COUNTERS  # (metric, event) pairs: the counters behind the controller's events
+
+    key = {event: k for k, event in _COUNTERS}.get(e["event"])
+    parts = []
+    for k, v in e.items():
+        if k in ("event", "detail"):
+            continue
+        if k == "count" and key in totals:
+            total, what = totals[key]
+            v = f"{v} of {total} {what} ({100.0 * v / total:.1f} %)"
+        parts.append(f"{k} {v}")
+    return f"- **{e['event']}**: " + ", ".join(parts)
