@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import json
+import os
 import sys
 import tempfile
 import zipfile
@@ -142,17 +143,18 @@ def _bundle(spec: FmuSpec) -> dict[str, bytes]:
         files[f"_pythonfmu/{name}.py"] = (runtime / f"{name}.py").read_bytes()
     files["_pythonfmu/__init__.py"] = PYTHONFMU_INIT.encode()
     if spec.native:
-        lib = _kernel_library()
-        if lib is not None:
-            files[f"fmus/native/{native.platform_tag()}/{lib.name}"] = lib.read_bytes()
+        for name, content in _kernel_files().items():
+            files[f"fmus/native/{native.platform_tag()}/{name}"] = content
     return files
 
 
-def _kernel_library() -> Path | None:
-    """The compiled kernels for this platform, or None (with a warning) where they cannot be compiled:
-    the FMUs then compute in Python, with the same results, slower."""
+def _kernel_files() -> dict[str, bytes]:
+    """The compiled kernels for this platform and their record (``native.bundle_files``: verified, a bad
+    cached library compiled again), or nothing (with a warning) where no verified library can be had: the
+    FMUs then compute in Python, with the same results, slower. The FMU checks the library against the
+    record again before it loads it."""
     try:
-        return native.locate()
+        return native.bundle_files()
     except native.KernelError as exc:
         if not _warned:
             _warned.append(True)
@@ -160,7 +162,7 @@ def _kernel_library() -> Path | None:
                 f"warning: FMUs built without compiled kernels (they will run in Python): {exc}",
                 file=sys.stderr,
             )
-        return None
+        return {}
 
 
 _warned: list = []
@@ -220,21 +222,33 @@ def build_one(spec: FmuSpec, out_dir: Path) -> Path:
         slave = _stage(spec, stage, tag)
         xml = _model_description(stage, slave, spec)
         html = documentation.render(spec, xml, sys.modules[slave])
-        partial = dest.with_suffix(".fmu.partial")
-        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as fmu:
-            fmu.writestr(
-                "modelDescription.xml", parseString(tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
-            )
-            fmu.writestr("documentation/index.html", html)
-            for f in sorted(stage.rglob("*")):
-                if f.is_file() and "__pycache__" not in f.parts:
-                    fmu.write(f, (Path("resources") / f.relative_to(stage)).as_posix())
-            binaries = _pythonfmu_dir() / "resources" / "binaries"
-            for lib in sorted(p for ext in ("*.so", "*.dll", "*.dylib") for p in binaries.rglob(ext)):
-                platform = lib.parent.relative_to(binaries).as_posix()
-                fmu.write(lib, f"binaries/{platform}/{spec.model}{lib.suffix}")
-        partial.replace(dest)
+        # a name of its own: two processes building the same out_dir at once (two commands' ensure_built)
+        # wrote one shared .fmu.partial together, and one of them moved the interleaved archive into place
+        fd, partial = tempfile.mkstemp(prefix=f".{spec.model}-", suffix=".fmu.partial", dir=out_dir)
+        os.close(fd)
+        try:
+            _write_archive(Path(partial), xml, html, stage, spec)
+            os.chmod(partial, 0o644)
+            os.replace(partial, dest)
+        finally:
+            if os.path.exists(partial):
+                os.remove(partial)
     return dest
+
+
+def _write_archive(partial: Path, xml, html: str, stage: Path, spec: FmuSpec) -> None:
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as fmu:
+        fmu.writestr(
+            "modelDescription.xml", parseString(tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
+        )
+        fmu.writestr("documentation/index.html", html)
+        for f in sorted(stage.rglob("*")):
+            if f.is_file() and "__pycache__" not in f.parts:
+                fmu.write(f, (Path("resources") / f.relative_to(stage)).as_posix())
+        binaries = _pythonfmu_dir() / "resources" / "binaries"
+        for lib in sorted(p for ext in ("*.so", "*.dll", "*.dylib") for p in binaries.rglob(ext)):
+            platform = lib.parent.relative_to(binaries).as_posix()
+            fmu.write(lib, f"binaries/{platform}/{spec.model}{lib.suffix}")
 
 
 def build_script(script: Path, dest: Path, **options) -> Path:
@@ -267,6 +281,8 @@ def build(out_dir: Path | None = None, *, only: tuple[str, ...] | None = None) -
 
     out_dir = Path(out_dir or DEFAULT_OUT)
     specs = [s for s in FMUS if only is None or s.model in only]
+    if native.mode() == "native":
+        native.library()  # PNEUCOSIM_KERNELS=native and no kernels: say so here (KernelError), not in the build
     proc = subprocess.run(
         [sys.executable, "-m", "pneucosim.fmus.builder", str(out_dir), *[s.model for s in specs]],
         capture_output=True,
@@ -298,7 +314,11 @@ def _read_hashes(out_dir: Path) -> dict:
 def _write_hashes(out_dir: Path, new: dict) -> None:
     hashes = _read_hashes(out_dir)
     hashes.update(new)
-    (out_dir / "sources.json").write_text(json.dumps(hashes, indent=1, sort_keys=True))
+    fd, tmp = tempfile.mkstemp(prefix=".sources-", suffix=".json", dir=out_dir)
+    with os.fdopen(fd, "w") as f:  # whole or not at all: a concurrent ensure_built reads it
+        f.write(json.dumps(hashes, indent=1, sort_keys=True))
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, out_dir / "sources.json")
 
 
 def ensure_built(out_dir: Path | None = None) -> tuple[dict[str, Path], list[Path]]:

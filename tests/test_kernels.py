@@ -299,6 +299,11 @@ def test_a_build_without_a_c_compiler_says_so_and_strict_fails(tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "warning: FMUs built without compiled kernels (they will run in Python)" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    import zipfile
+
+    names = zipfile.ZipFile(tmp_path / "fmus" / "PneumaticQuarterCar.fmu").namelist()
+    assert not [n for n in names if "/fmus/native/" in n and n.endswith(native.SUFFIX)]
     proc = subprocess.run(
         [sys.executable, "-m", "pneucosim.orchestrator.cli", "build", "--strict", "--out", str(tmp_path / "s")],
         capture_output=True, text=True, env=env, timeout=300,
