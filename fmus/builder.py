@@ -126,6 +126,10 @@ FMUS = (
 )
 
 
+class BuildFailed(RuntimeError):
+    """Building an FMU failed (pythonfmu's builder, in its own interpreter): the message holds its stderr."""
+
+
 def _pythonfmu_dir() -> Path:
     import pythonfmu
 
@@ -267,7 +271,7 @@ def build_script(script: Path, dest: Path, **options) -> Path:
         cwd=Path(script).parent,
     )
     if proc.returncode != 0:
-        raise RuntimeError(f"building {script} failed:\n{proc.stderr[-4000:]}")
+        raise BuildFailed(f"building {script} failed:\n{proc.stderr[-4000:]}")
     return Path(dest)
 
 
@@ -290,7 +294,7 @@ def build(out_dir: Path | None = None, *, only: tuple[str, ...] | None = None) -
         cwd=ROOT,
     )
     if proc.returncode != 0:
-        raise RuntimeError(f"building the FMUs failed:\n{proc.stderr[-4000:]}")
+        raise BuildFailed(f"building the FMUs failed:\n{proc.stderr[-4000:]}")
     for line in proc.stderr.splitlines():  # the build's warnings (no compiled kernels) reach the user
         if line.startswith("warning:"):
             print(line, file=sys.stderr)

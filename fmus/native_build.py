@@ -135,7 +135,8 @@ def build_one(
         if mingw:
             _compile(mingw, src, Path(tmp) / f"{model}.dll")
             binaries["win64"] = Path(tmp) / f"{model}.dll"
-        partial = dest.with_suffix(".fmu.partial")
+        # a name of this process's own: two builds into one folder never write one archive together
+        partial = dest.with_name(f".{dest.stem}-{os.getpid()}.fmu.partial")
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as fmu:
 
             def put(name: str, data: bytes) -> None:

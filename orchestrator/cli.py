@@ -6,23 +6,17 @@ Exit status: 0 success, 1 the simulation failed (results so far are written and 
 
 from __future__ import annotations
 
+# Only light modules in the module body: the console script imports this module before ``entry`` runs, so
+# everything heavy is imported inside ``main``.
 import argparse
 import os
+import signal
 import sys
 
-from ..fmus import native
-from ..fmus.validation import ParameterError
-from . import commands as c
-from . import commands_cluster as cc
-from .engine.errors import (
-    EXIT_BAD_INPUT,
-    EXIT_FAILED,
-    EXIT_INTERRUPTED,
-    CosimError,
-    FmuRefused,
-    ScenarioError,
-)
-from .engine.runfolder import STOP, Interrupted, checkpoint
+from .. import _SIGNALS, _leave_at_once  # the console script's signal handling from its first line
+
+#: exit statuses (``engine/errors.py`` names them too; repeated here so that this module imports nothing)
+EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED = 2, 1, 130
 
 
 def _overwrite(p) -> None:
@@ -45,14 +39,14 @@ def _one_scenario(sub) -> None:
     p.add_argument(
         "--strict", action="store_true", help="fail where a binary cannot be built (win64 needs mingw-w64)"
     )
-    p.set_defaults(func=c.cmd_build)
+    p.set_defaults(func=_command("commands", "cmd_build"))
 
     p = sub.add_parser("run", help="co-simulate a scenario and write results, metrics and a report")
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("--out", help="output folder, new or empty (default runs/<scenario>-<timestamp>/)")
     _overwrite(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
-    p.set_defaults(func=c.cmd_run)
+    p.set_defaults(func=_command("commands", "cmd_run"))
 
     p = sub.add_parser(
         "reference", help="solve the scenario's closed loop as one ODE (DOP853, compiled; or solve_ivp)"
@@ -71,7 +65,7 @@ def _one_scenario(sub) -> None:
     p.add_argument(
         "--baseline", metavar="DIR", help="also write the downsampled regression baseline into DIR"
     )
-    p.set_defaults(func=c.cmd_reference)
+    p.set_defaults(func=_command("commands", "cmd_reference"))
 
 
 def _studies(sub) -> None:
@@ -98,7 +92,7 @@ def _studies(sub) -> None:
     p.add_argument("--out", help="output folder")
     _overwrite(p)
     p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=c.cmd_regress)
+    p.set_defaults(func=_command("commands", "cmd_regress"))
 
     p = sub.add_parser("compare", help="run every controller variant on a scenario and compare them")
     p.add_argument("scenario")
@@ -111,7 +105,7 @@ def _studies(sub) -> None:
     p.add_argument("--no-reference", action="store_true", help="skip the monolithic reference per variant")
     p.add_argument("--tuned", help="one more row: the controller with this scenario file's parameters")
     p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=c.cmd_compare)
+    p.set_defaults(func=_command("commands", "cmd_compare"))
 
 
 def _on_dask(sub) -> None:
@@ -124,7 +118,7 @@ def _on_dask(sub) -> None:
     p.add_argument("--overwrite", action="store_true", help="clear the folder first: start the sweep afresh")
     p.add_argument("--retry-failed", action="store_true", help="on resume, run the cases that failed again")
     p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=cc.cmd_sweep)
+    p.set_defaults(func=_command("commands_cluster", "cmd_sweep"))
 
     p = sub.add_parser("tune", help="tune controller parameters for a robust objective, on Dask")
     p.add_argument("spec", help="a scenario (with --params) or a tuning file (TOML)")
@@ -141,26 +135,26 @@ def _on_dask(sub) -> None:
     p.add_argument("--out", required=True, help="output folder; the same tuning into it resumes")
     p.add_argument("--overwrite", action="store_true", help="clear the output folder first")
     p.add_argument("--quiet", action="store_true")
-    p.set_defaults(func=cc.cmd_tune)
+    p.set_defaults(func=_command("commands_cluster", "cmd_tune"))
 
 
 def _files(sub) -> None:
     """Check and export-ssp: the files alone."""
     p = sub.add_parser("check", help="validate a scenario (or sweep) file and its system, run nothing")
     p.add_argument("scenario")
-    p.set_defaults(func=c.cmd_check)
+    p.set_defaults(func=_command("commands", "cmd_check"))
 
     p = sub.add_parser("export-ssp", help="write the scenario's system as a standard SSP archive")
     p.add_argument("scenario")
     p.add_argument("--out", required=True, help="the .ssp file to write")
-    p.set_defaults(func=c.cmd_export_ssp)
+    p.set_defaults(func=_command("commands", "cmd_export_ssp"))
 
     p = sub.add_parser(
         "export-fmu", help="write the scenario's system as one container FMU (pneucosim's FMUs as native C)"
     )
     p.add_argument("scenario")
     p.add_argument("--out", required=True, help="the .fmu file to write")
-    p.set_defaults(func=c.cmd_export_fmu)
+    p.set_defaults(func=_command("commands", "cmd_export_fmu"))
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -171,15 +165,53 @@ def make_parser() -> argparse.ArgumentParser:
         epilog="exit status: 0 done, 1 the simulation failed (results so far written and marked), 2 bad input, "
         "128 + n a signal (130: Ctrl-C)",
     )
+    parser.add_argument("--version", action=_Version, help="print pneucosim's version and exit")
     sub = parser.add_subparsers(dest="command", required=True)
     for add in (_one_scenario, _studies, _on_dask, _files):
         add(sub)
     return parser
 
 
+def _command(module: str, name: str):
+    """The sub-command ``name`` of ``module``, imported when it runs (``--help`` imports nothing)."""
+
+    def run(args) -> int:
+        from importlib import import_module
+
+        return getattr(import_module(f".{module}", __package__), name)(args)
+
+    return run
+
+
+class _Version(argparse.Action):
+    """``--version``, read from the installed distribution only when asked for."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"pneucosim {_version()}")
+        parser.exit()
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("pneucosim")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
+    from ..fmus import native
+    from ..fmus.builder import BuildFailed
+    from ..fmus.validation import ParameterError
+    from .engine.errors import CosimError, FmuRefused, ScenarioError
+    from .engine.runfolder import STOP, Interrupted, checkpoint
+
     try:
         native.mode()  # a PNEUCOSIM_KERNELS the kernels do not know is refused before any work
         with STOP:  # signals ask to stop; a command stops at its next safe point (runfolder.py)
@@ -192,6 +224,9 @@ def main(argv: list[str] | None = None) -> int:
     except CosimError as exc:
         print(f"pneucosim: simulation failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except BuildFailed as exc:
+        print(f"pneucosim: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except Interrupted as exc:
         print(f"pneucosim: {exc}", file=sys.stderr)
         return exc.code
@@ -203,12 +238,29 @@ def main(argv: list[str] | None = None) -> int:
 def entry() -> None:
     """Console-script entry: run, then leave without running library destructors if FMUs were loaded.
 
+    The signals are taken over (``pneucosim._leave_at_once``) from the first line of the package, when the
+    console script imports it, until ``STOP`` holds them: a Ctrl-C at any moment of the start, imports included,
+    exits 130 without a traceback. Before that, the interpreter's own start-up (``site``) is Python's: see
+    docs/troubleshooting.md.
+
     A pythonfmu binary's static destructors can abort the interpreter's shutdown ("free(): corrupted unsorted
     chunks") once numpy was imported inside it; the work is done and written by then, so the process ends
     with ``os._exit`` and the command's own exit status.
     """
+    for s in _SIGNALS:  # (already so if the console script imported this module)
+        signal.signal(s, _leave_at_once)
+    from .engine.runfolder import STOP
+
     with STOP:  # held from here to the exit, so that no signal finds the default handler back
-        code = main()
+        try:
+            code = main()
+        except SystemExit as exc:  # argparse: --help, or a usage error (exit 2)
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_BAD_INPUT)
+            if not isinstance(exc.code, (int, type(None))):
+                print(exc.code, file=sys.stderr)
+        if STOP.requested and code in (0, None):  # a signal while Python imported: said, not lost
+            print(f"pneucosim: interrupted by {signal.Signals(STOP.signum).name}", file=sys.stderr)
+            code = STOP.exit_code()
         STOP.ignore_from_now()
     fmi = sys.modules.get("pneucosim.orchestrator.engine.fmi")
     if fmi is not None and fmi._next_env:

@@ -9,41 +9,25 @@ import sys
 from pathlib import Path
 
 from .engine.errors import EXIT_FAILED, ScenarioError
-from .engine.runfolder import STOP, RunFolder, check_writable
+from .engine.runfolder import STOP, check_writable
 
 
 def cmd_build(args) -> int:
-    from ..fmus import builder, native_build
+    from .. import workflows
 
-    if args.native:
-        out = Path(args.out).resolve() if args.out else native_build.DEFAULT_OUT
-        check_writable(out, "--out", folder=True)
-        try:
-            built = native_build.build(out, win64=True if args.strict else None)
-        except native_build.NativeBuildError as exc:
-            print(f"pneucosim build: {exc}", file=sys.stderr)
-            return 1
-        for path, platforms in built:
-            print(f"wrote {path} (binaries: {', '.join(platforms) or 'none'}; sources/)")
-        if any("win64" not in platforms for _, platforms in built):
-            print(
-                f"warning: no win64 binaries: {native_build.MINGW} is not on PATH (Debian: apt-get install "
-                "gcc-mingw-w64-x86-64); the FMUs' sources/ still build on Windows",
-                file=sys.stderr,
-            )
-        return 0
-    out = Path(args.out).resolve() if args.out else builder.DEFAULT_OUT  # the build runs from the checkout
-    check_writable(out, "--out", folder=True)
-    if args.strict:
-        from ..fmus import native
-
-        try:
-            native.locate()
-        except native.KernelError as exc:
-            print(f"pneucosim build: --strict: the compiled kernels cannot be built: {exc}", file=sys.stderr)
-            return 1
-    for path in builder.build(out):
-        print(f"wrote {path}")
+    try:
+        paths = workflows.build(args.out, native=args.native, strict=args.strict)
+    except workflows.BuildError as exc:
+        print(f"pneucosim build: {exc}", file=sys.stderr)
+        return 1
+    for path in paths:
+        platforms = paths.platforms.get(path)
+        print(
+            f"wrote {path}"
+            + (f" (binaries: {', '.join(platforms) or 'none'}; sources/)" if args.native else "")
+        )
+    for warning in paths.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     return 0
 
 
@@ -70,18 +54,16 @@ def default_out(name: str) -> Path:
 
 
 def cmd_run(args) -> int:
-    from .engine import scenario
-    from .studies import cosim, report
+    from .. import workflows
 
-    sc = scenario.load(args.scenario)
-    cosim.load_system(sc)  # every problem of the system and its FMUs before the folder is touched
+    sc = workflows.load(args.scenario)
     out = Path(args.out) if args.out else default_out(sc.name)
-    with RunFolder(out, "run", overwrite=args.overwrite):
-        result = cosim.simulate(sc, out_dir=out, stop=STOP, progress=Progress(sc.name, not args.quiet))
-        m = _write_metrics(result, out)
-        rep = report.run_report(result, m, out)
+    result = workflows.run(sc, out=out, overwrite=args.overwrite, progress=Progress(sc.name, not args.quiet))
     if not args.quiet:
-        print(f"wrote {out / 'results.csv'}, {out / 'metrics.json'}, {out / 'metadata.json'}, {rep}")
+        print(
+            f"wrote {out / 'results.csv'}, {out / 'metrics.json'}, {out / 'metadata.json'}, {out / 'report.md'}"
+        )
+        print(f"kernels: {kernels_line(result.metadata)}")
     if not result.complete:
         print(f"pneucosim: run incomplete: {result.error}", file=sys.stderr)
         print(f"pneucosim: results up to the failure are in {out}", file=sys.stderr)
@@ -90,43 +72,38 @@ def cmd_run(args) -> int:
     return 0 if result.complete else EXIT_FAILED
 
 
-def _write_metrics(result, out: Path) -> dict:
-    import json
-
-    from .studies import metrics
-
-    m = metrics.compute(result.signals)
-    m["complete"] = result.complete
-    m["events"] = result.metadata.get("events", [])
-    (out / "metrics.json").write_text(json.dumps(m, indent=2, sort_keys=True) + "\n")
-    return m
+def kernels_line(metadata: dict) -> str:
+    """Which path each FMU computed with, grouped: ``native (lib...) in controller, plant, road``."""
+    by_path: dict[str, list[str]] = {}
+    for name, path in sorted(metadata.get("kernels", {}).items()):
+        by_path.setdefault(path, []).append(name)
+    return "; ".join(f"{path} in {', '.join(names)}" for path, names in by_path.items()) or "none reported"
 
 
 def cmd_reference(args) -> int:
-    from .engine import scenario
-    from .studies import cosim, reference, report
+    from .. import workflows
 
-    sc = scenario.load(args.scenario)
-    cosim.load_system(sc)
+    sc = workflows.load(args.scenario)
     out = Path(args.out) if args.out else default_out(f"{sc.name}-reference")
-    if not (0 < args.rtol < 1):
+    if not (0 < args.rtol < 1):  # (method and integrator are argparse choices)
         raise ScenarioError("--rtol", [f"{args.rtol!r}: must be a relative tolerance in (0, 1)"])
     if args.baseline:
         check_writable(Path(args.baseline), "--baseline", folder=True)
-    tol = reference.Tolerances(method=args.method, rtol=args.rtol, integrator=args.integrator)
-    with RunFolder(out, "reference", overwrite=args.overwrite):
-        result = reference.simulate(sc, tolerances=tol, out_dir=out)
-        m = _write_metrics(result, out)
-        report.run_report(result, m, out)
+    result = workflows.reference(
+        sc, out=out, overwrite=args.overwrite, method=args.method, rtol=args.rtol, integrator=args.integrator
+    )
     if args.baseline:
         from .studies import baseline
 
-        for path in baseline.write(result, m, Path(args.baseline)):
+        changed = baseline.write(result, result.metrics, Path(args.baseline))
+        for path in changed:
             print(f"wrote baseline {path}")
+        if not changed:
+            print(f"baseline unchanged: {args.baseline}")
+    ref = result.metadata["reference"]
     print(
-        f"wrote {out / 'results.csv'}, {out / 'metrics.json'} ({tol.method} by "
-        f"{result.metadata['reference']['integrator']}, rtol {tol.rtol:g}, "
-        f"{result.metadata['reference']['rhs_calls']} rhs calls, {result.metadata['reference']['wall_time']:.1f} s)"
+        f"wrote {out / 'results.csv'}, {out / 'metrics.json'} ({ref['method']} by {ref['integrator']}, rtol "
+        f"{ref['rtol']:g}, {ref['rhs_calls']} rhs calls, {ref['wall_time']:.1f} s)"
     )
     if not result.complete:
         print(f"pneucosim: reference incomplete: {result.error}", file=sys.stderr)
@@ -147,95 +124,51 @@ def _parse_thresholds(items) -> dict:
     return out
 
 
-def _parse_steps(text):
-    try:
-        steps = [float(s) for s in text.split(",") if s.strip()]
-    except ValueError:
-        steps = []
-    if len(steps) < 2 or any(not (0 < s < math.inf) for s in steps):
-        raise ScenarioError(
-            "--steps", [f"{text!r}: expected at least two positive, finite step sizes, e.g. 4e-3,2e-3,1e-3"]
-        )
-    return steps
-
-
 def cmd_regress(args) -> int:
-    from .engine import scenario
-    from .studies import cosim, regress
+    from .. import workflows
+    from .studies import regress
 
-    sc = scenario.load(args.scenario)
-    steps = _parse_steps(args.steps) if args.steps else list(sc.regress_steps)
-    horizon = args.horizon if args.horizon is not None else (sc.regress_horizon or sc.stop_time)
-    largest = max(steps)
-    problems = [
-        f"step {h:g} does not divide the largest step {largest:g}"
-        for h in steps
-        if abs(largest / h - round(largest / h)) > 1e-9
-    ]
-    if not (0 < horizon < float("inf")):
-        raise ScenarioError("--horizon", [f"{horizon!r}: must be a positive number of seconds"])
-    if abs(horizon / largest - round(horizon / largest)) > 1e-9:
-        problems.append(f"horizon {horizon:g} s is not a whole number of the largest step {largest:g} s")
-    if problems:
-        raise ScenarioError(args.scenario, problems)
-    sc = sc.with_changes(stop_time=sc.start_time + horizon)
-    cosim.load_system(sc)
-    out = Path(args.out) if args.out else default_out(f"{sc.name}-regress")
+    sc = workflows.load(args.scenario)
+    steps = workflows.check_steps(args.steps.split(","), "--steps") if args.steps else None
+    if args.horizon is not None and not (0 < args.horizon < math.inf):
+        raise ScenarioError("--horizon", [f"{args.horizon!r}: must be a positive number of seconds"])
     thresholds = {**sc.thresholds, **_parse_thresholds(args.threshold)}
+    out = Path(args.out) if args.out else default_out(f"{sc.name}-regress")
     progress = (lambda h: print(f"  h = {h:g} s done", file=sys.stderr)) if not args.quiet else None
-    with RunFolder(out, "regress", overwrite=args.overwrite):
-        result = regress.regress(sc, steps, progress=progress)
-        files = regress.write(result, out)
-        print(regress.table(result))
-        if args.methods:
-            import json
-
-            comparison = regress.methods(sc, steps)
-            (out / "methods.json").write_text(json.dumps(comparison, indent=2) + "\n")
-            with open(out / "regress.md", "a") as f:
-                f.write(
-                    "\n## Coupling methods: error vs wall time\n\n" + regress.methods_table(comparison) + "\n"
-                )
-            print()
-            print(regress.methods_table(comparison))
-            files.append(out / "methods.json")
-    print("wrote " + ", ".join(str(f) for f in files))
-    bad = regress.violations(result, thresholds)
+    table = workflows.regress(
+        sc, steps, args.horizon, methods=args.methods, out=out, overwrite=args.overwrite, progress=progress
+    )
+    print(regress.table(table.data))
+    files = [out / "regress.json", out / "regress.md", out / "regress.png"]
+    if args.methods:
+        print()
+        print(regress.methods_table(table.data["methods"]))
+        files.append(out / "methods.json")
+    print("wrote " + ", ".join(str(f) for f in files if f.exists()))
+    bad = regress.violations(table.data, thresholds)
     for line in bad:
         print(f"pneucosim: regression threshold exceeded: {line}", file=sys.stderr)
     return EXIT_FAILED if bad else 0
 
 
 def cmd_compare(args) -> int:
-    from .engine import scenario
-    from .studies import compare, cosim
+    from .. import workflows
+    from .studies import compare
 
-    sc = scenario.load(args.scenario)
-    variants = args.variants.split(",") if args.variants else list(compare.VARIANTS)
-    from .. import controller
-
-    bad = [v for v in variants if v not in controller.VARIANTS]
-    if bad:
-        raise ScenarioError(
-            "--variants", [f"{v!r}: unknown variant (allowed: {', '.join(controller.VARIANTS)})" for v in bad]
-        )
-    cosim.load_system(sc)
+    sc = workflows.load(args.scenario)
+    variants = args.variants.split(",") if args.variants else None
     out = Path(args.out) if args.out else default_out(f"{sc.name}-compare")
     if args.readme and not Path(args.readme).is_file():
         raise ScenarioError("--readme", [f"{args.readme!r}: no such file"])
-    if args.tuned:
-        scenario.load(args.tuned)  # a scenario file, checked before any work
     progress = (lambda v: print(f"  {v} done", file=sys.stderr)) if not args.quiet else None
-    with RunFolder(out, "compare", overwrite=args.overwrite):
-        result = compare.compare(
-            sc,
-            variants,
-            out_dir=out / "runs",
-            with_reference=not args.no_reference,
-            progress=progress,
-            tuned=args.tuned,
-        )
-        files = compare.write(result, out)
+    try:
+        table = workflows.compare(sc, variants, tuned=args.tuned, reference=not args.no_reference, out=out,
+                                  overwrite=args.overwrite, progress=progress)  # fmt: skip
+    except ScenarioError as exc:
+        if exc.path == "variants":
+            raise ScenarioError("--variants", exc.problems) from None
+        raise
+    result = table.data
     print(compare.markdown_block(result))
     for v in compare.flagged(result):
         d = compare.agreement(result)[v]
@@ -249,7 +182,8 @@ def cmd_compare(args) -> int:
             first = (m.get("error") or "").splitlines()[0] if m.get("error") else "incomplete"
             print(f"pneucosim: warning: {v}: its co-simulation stopped ({first}); its row covers the run up to "
                   "there and is marked (incomplete)", file=sys.stderr)  # fmt: skip
-    print("wrote " + ", ".join(str(f) for f in files[:2]) + f" and {len(files) - 2} figures")
+    figures = sorted(out.glob("compare_*.png"))
+    print(f"wrote {out / 'comparison.md'}, {out / 'comparison.json'} and {len(figures)} figures")
     if args.readme:
         changed = compare.update_readme(Path(args.readme), result)
         print(f"{'updated' if changed else 'unchanged'}: {args.readme}")

@@ -23,8 +23,10 @@ FMI_PACKAGES = {"pythonfmu", "fmpy", "libcosimpy", "ctypes"}
 
 
 def _qualified(path: Path) -> list[str]:
-    """The installed module name of a file of the package: ``fmus/plant.py`` -> ``pneucosim.fmus.plant``."""
-    parts = ["pneucosim", *path.relative_to(ROOT).with_suffix("").parts]
+    """The installed module name of a file of the package: ``fmus/plant.py`` -> ``pneucosim.fmus.plant``;
+    ``api/`` is the package ``pneucosim`` itself (``api/results.py`` -> ``pneucosim.results``)."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    parts = ["pneucosim", *(parts[1:] if parts[0] == "api" else parts)]
     return parts[:-1] if parts[-1] == "__init__" else parts
 
 
@@ -50,7 +52,7 @@ def _imports(path: Path, *, depth: int = 1) -> set[str]:
     return names
 
 
-PACKAGE = sorted(p for d in ("fmus", "controller", "orchestrator") for p in (ROOT / d).rglob("*.py"))
+PACKAGE = sorted(p for d in ("api", "fmus", "controller", "orchestrator") for p in (ROOT / d).rglob("*.py"))
 
 
 @pytest.mark.parametrize("path", PACKAGE, ids=lambda p: p.relative_to(ROOT).as_posix())
@@ -111,7 +113,8 @@ def test_fmu_scripts_and_classes_are_unique():
 
 
 # ---- floors: each module imports only its own floor and those below ------------------------------------
-#: numerics kernel -> models and controller -> FMU wrappers and builder -> engine (generic) -> studies -> CLI
+#: numerics kernel -> models and controller -> FMU wrappers and builder -> engine (generic) -> studies -> API
+#: -> CLI
 FLOORS = {
     "kernel": ["fmus/__init__.py", "fmus/validation.py", "fmus/integrators.py", "fmus/native/*.py"],
     "models": ["fmus/plant.py", "fmus/valve.py", "fmus/road.py", "controller/*.py"],
@@ -126,7 +129,10 @@ FLOORS = {
     ],
     "engine": ["orchestrator/__init__.py", "orchestrator/engine/*.py"],
     "studies": ["orchestrator/studies/*.py"],
-    "cli": ["orchestrator/*.py"],  # what is left at the top of orchestrator/: cli.py and its commands
+    "api": ["api/*.py"],  # the package `pneucosim` itself: the Python API over the studies
+    "cli": [
+        "orchestrator/*.py"
+    ],  # what is left at the top of orchestrator/: cli.py and its commands, over the API
 }
 ORDER = list(FLOORS)
 
@@ -155,7 +161,8 @@ def _targets(path: Path) -> set[str]:
         for alias in node.names:
             for parts in (base + [alias.name], base):
                 name = "/".join(parts)
-                hit = next((f for f in (f"{name}.py", f"{name}/__init__.py") if f in FLOOR_OF), None)
+                candidates = (f"{name}.py", f"{name}/__init__.py", f"api/{name}.py")  # api/: pneucosim's own
+                hit = next((f for f in candidates if f in FLOOR_OF), None)
                 if hit:
                     out.add(hit)
                     break
@@ -163,7 +170,7 @@ def _targets(path: Path) -> set[str]:
 
 
 def test_every_module_has_a_floor():
-    files = {p.relative_to(ROOT).as_posix() for d in ("fmus", "controller", "orchestrator")
+    files = {p.relative_to(ROOT).as_posix() for d in ("api", "fmus", "controller", "orchestrator")
              for p in (ROOT / d).rglob("*.py") if "build" not in p.relative_to(ROOT).parts}  # fmt: skip
     assert files == set(FLOOR_OF), sorted(files ^ set(FLOOR_OF))
 

@@ -246,6 +246,7 @@ def simulate(
         if hook is not None:
             hook(algorithm)
         cosim.initialize(algorithm)
+        meta.update(domain.initialized({sl.name: list(sl.log) for sl in cosim.slaves}))
         _set_timeouts(scenario, cosim, meta)
         t_loop = time.perf_counter()
         complete, steps_done = algorithm.run(

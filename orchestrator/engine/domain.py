@@ -44,6 +44,16 @@ class Domain:
         """Events read from a run's recorded outputs (the fault is the engine's own)."""
         return []
 
+    def system_hint(self) -> str:
+        """Appended to the message about FMUs an SSD names but that are not there: where the system that has
+        them is (``""``: nothing known)."""
+        return ""
+
+    def initialized(self, logs: dict[str, list[str]]) -> dict:
+        """Entries for ``metadata.json`` read from what each instance logged up to the end of its
+        initialisation (instance name -> its log lines, ``"fmi2OK: ..."``)."""
+        return {}
+
     def versions(self) -> dict:
         return {}
 

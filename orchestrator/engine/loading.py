@@ -78,6 +78,13 @@ def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = T
             mds[c.name] = check_archive(c.source)
         except Exception as exc:
             problems.append(f"component {c.name}: {exc}")
+    missing = [c for c in system.components if not c.source.is_file()]
+    if missing:
+        problems.append(
+            f"an SSD names its FMUs relative to its own folder ({system.path.parent}): source="
+            f"{missing[0].source_text!r} is {missing[0].source}. Keep the SSD beside the FMUs it names, or point "
+            f"the scenario's system = at the SSD that is" + domain.system_hint()
+        )
     if problems:
         raise ScenarioError(system.path, problems)
     check_against_fmus(system, mds)

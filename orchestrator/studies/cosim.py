@@ -8,6 +8,8 @@ before anything loads), the build before a run, the controller's event counters,
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from ..engine import cosimulation as engine
@@ -19,6 +21,9 @@ from . import models
 
 #: the controller's counters (any instance's) -> the event they name
 _COUNTERS = (("ppf_violations", "ppf_bound_violated"), ("guard_active", "thetaG_guard_active"))
+#: what a pneucosim FMU logs when it initialises: ``<instance>: kernels native (lib...)`` (pythonfmu, see
+#: fmus/slavebase.py) or ``<instance>: native FMU (C kernels, no Python)`` (fmus/native/fmu.c)
+KERNEL_LINE = re.compile(r": kernels (.+)$|: native FMU \((.+)\)$")
 
 
 def prepare_fmus(system: SystemDescription) -> list:
@@ -65,6 +70,24 @@ class PneucosimDomain(domain.Domain):
                     }
                 )
         return out
+
+    def system_hint(self):
+        from ...fmus import builder
+
+        shipped = builder.DEFAULT_OUT.parent.parent / "scenarios" / "paper-loop.ssd"
+        return f' (the shipped one: system = "{shipped}")' if shipped.is_file() else ""
+
+    def initialized(self, logs):
+        """``kernels``: which path each instance computes with, as its FMU logged it (a pythonfmu FMU names
+        its compiled kernels or the reason it runs Python; a native FMU is C throughout). An instance that
+        said nothing (the valve, which has no kernels; a foreign FMU) is left out."""
+        kernels = {}
+        for name, lines in logs.items():
+            for line in lines:
+                found = KERNEL_LINE.search(line)
+                if found:
+                    kernels[name] = found.group(1) or f"native FMU ({found.group(2)})"
+        return {"kernels": kernels} if kernels else {}
 
     def versions(self):
         import scipy

@@ -13,6 +13,7 @@ Beside ``pneucosim run`` with ``[master] extrapolation = "zoh"`` and ``time = "p
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
@@ -103,7 +104,7 @@ def export(sc: Scenario, out: Path) -> tuple[Path, list[str]]:
             node.make_fmu(folder)
         except Exception as exc:  # the toolbox raises plain exceptions with its reason
             raise ExportError(f"fmu-manipulation-toolbox could not build the container: {exc}") from exc
-        partial = out.with_name(out.name + ".partial")
+        partial = out.with_name(f".{out.name}-{os.getpid()}.partial")  # this process's own
         with (
             zipfile.ZipFile(folder / out.name) as zin,
             zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zout,

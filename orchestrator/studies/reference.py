@@ -26,6 +26,9 @@ from ..engine.scenario import Scenario
 from .closed_loop import ROLES, ClosedLoop, Stopped, build  # noqa: F401 (this module's interface)
 from .cosim import RunResult, versions
 
+#: the integration methods (DOP853 is also the compiled kernels'; the others are scipy's ``solve_ivp``)
+METHODS = ("DOP853", "RK45", "LSODA", "Radau", "BDF")
+
 
 @dataclass(frozen=True)
 class Tolerances:

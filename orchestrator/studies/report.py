@@ -120,7 +120,15 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
         return None, "No passive baseline: the monolithic reference does not know this system."
     if loop.g.variant == "passive":
         return None, "This run is the passive car: no passive baseline beside it."
-    run = reference.simulate(compare.variant_scenario(result.scenario, "passive", loop.roles["controller"]))
+    if not result.complete:
+        return None, "No passive baseline: the run is incomplete (a baseline would cover another span)."
+    from ..engine.runfolder import STOP
+
+    # a signal during the baseline ends the baseline, not the report: the command exits 128 + n after it
+    run = reference.simulate(compare.variant_scenario(result.scenario, "passive", loop.roles["controller"]),
+                             stop=STOP)  # fmt: skip
+    if STOP.requested:
+        return None, "No passive baseline: a signal stopped it."
     m = _metrics.compute(run.signals)
     m["end_time"] = float(run.signals["time"][-1]) if len(run.signals["time"]) else None
     m["count_totals"] = count_totals(run)
@@ -136,8 +144,11 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
 
 def value_text(key: str, m: dict, totals: dict | None = None, end_time: float | None = None) -> str:
     """One metric of ``m`` as a report shows it: a count with its fraction of ``totals``' total, a settling
-    time that ``metrics.settled`` rejects (or none) as "never", a missing value as "—"."""
+    time that ``metrics.settled`` rejects (or none) as "never", a missing value (or one the run is too short
+    for: NaN) as "—"."""
     v = m.get(key)
+    if isinstance(v, float) and v != v:
+        v = None
     if key == "settling_time":
         v = _metrics.settled(v, end_time)
         return "never" if v is None else f"{v:.4g}"
