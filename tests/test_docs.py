@@ -148,3 +148,24 @@ def test_performance_tables_are_what_the_recorded_benchmarks_render():
         text = page.read_text()
         assert tables.BLOCK.search(text), f"{page.name}: no performance block"
         assert tables.render_page(page, text, data) == text, f"{page.name}: run benchmarks/tables.py"
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_the_generated_error_tables_are_current():
+    """docs/verification.md's regress tables and docs/coupling.md's --methods tables (errors, no wall times)."""
+    from pneucosim.orchestrator.studies import doc_tables
+
+    for page, names in doc_tables.pages(ROOT).items():
+        text = page.read_text()
+        assert doc_tables.render(text, {n: doc_tables.measure(n, ROOT) for n in names}) == text, (
+            f"{page.name}: run python -m pneucosim.orchestrator.studies.doc_tables"
+        )
+
+
+def test_every_generated_error_table_has_its_block():
+    from pneucosim.orchestrator.studies import doc_tables
+
+    for page, names in doc_tables.pages(ROOT).items():
+        for name in names:
+            assert doc_tables.block(name).search(page.read_text()), f"{page.name}: no block {name}"

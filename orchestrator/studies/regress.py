@@ -74,18 +74,25 @@ def regress(
     }
 
 
-def table(result: dict) -> str:
-    """The error table as Markdown."""
+def table(result: dict, *, wall: bool = True) -> str:
+    """The error table as Markdown (without the wall-time column: what a page generates and a test checks,
+    the same on every machine)."""
     vs = result["variables"]
-    head = "| step [s] | " + " | ".join(f"{v} max / rms / order" for v in vs) + " | wall [s] |"
-    lines = [head, "|" + "---|" * (len(vs) + 2)]
+    head = (
+        "| step [s] | "
+        + " | ".join(f"{v} max / rms / order" for v in vs)
+        + (" | wall [s] |" if wall else " |")
+    )
+    lines = [head, "|" + "---|" * (len(vs) + 1 + wall)]
     for row in result["rows"]:
         cells = []
         for v in vs:
             d = row[v]
             order = d.get("order")
             cells.append(f"{d['max']:.3g} / {d['rms']:.3g} / {'—' if order is None else f'{order:.2f}'}")
-        lines.append(f"| {row['step']:g} | " + " | ".join(cells) + f" | {row['wall_time']:.2f} |")
+        lines.append(
+            f"| {row['step']:g} | " + " | ".join(cells) + (f" | {row['wall_time']:.2f} |" if wall else " |")
+        )
     return "\n".join(lines)
 
 
@@ -195,14 +202,16 @@ def methods(scenario: Scenario, steps, *, variable: str = "plant.z_s", tolerance
     }
 
 
-def methods_table(result: dict) -> str:
+def methods_table(result: dict, *, wall: bool = True) -> str:
+    """The coupling methods as Markdown; ``wall=False`` leaves the wall time out (see ``table``)."""
     lines = [
-        f"| method | setting | max error of {result['variable']} | rms error | steps (rejected) | wall [s] |",
-        "|---|---|---|---|---|---|",
+        f"| method | setting | max error of {result['variable']} [m] | rms error [m] | steps (rejected) |"
+        + (" wall [s] |" if wall else ""),
+        "|---|---|---|---|---|" + ("---|" if wall else ""),
     ]
     for r in result["rows"]:
         lines.append(
             f"| {r['method']} | {r['setting']} | {r['max_error']:.3g} | {r['rms_error']:.3g} | "
-            f"{r['accepted']} ({r['rejected']}) | {r['wall_time']:.2f} |"
+            f"{r['accepted']} ({r['rejected']}) |" + (f" {r['wall_time']:.2f} |" if wall else "")
         )
     return "\n".join(lines)

@@ -1,0 +1,85 @@
+"""The error tables that docs/verification.md and docs/coupling.md show, generated from runs.
+
+    python -m pneucosim.orchestrator.studies.doc_tables        # from the repository root: rewrite the blocks
+
+Each ``<!-- regress:NAME:begin -->`` ... ``<!-- regress:NAME:end -->`` block of a page is the table of one
+study of ``TABLES``: ``pneucosim regress`` (errors of four outputs against the monolithic reference, step by
+step, with the observed orders) or ``pneucosim regress --methods`` (fixed-step ZOH, linear extrapolation and
+the adaptive step). Wall times are left out: they belong to the machine (docs/performance.md), the errors
+are the same on every machine, and ``tests/test_doc_snippets.py`` checks the blocks are current.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: name -> (page, scenario file, steps [s] or None for its [regress], horizon [s] or None, study)
+TABLES = {
+    "paper-sine-2s": ("docs/verification.md", "paper-sine.toml", (4e-3, 2e-3, 1e-3, 5e-4), 2.0, "regress"),
+    "paper-sine": ("docs/verification.md", "paper-sine.toml", None, None, "regress"),
+    "methods-paper-sine": ("docs/coupling.md", "paper-sine.toml", (4e-3, 2e-3, 1e-3), 2.0, "methods"),
+    "methods-iso8608-b": ("docs/coupling.md", "iso8608-b-60kmh.toml", (4e-3, 2e-3, 1e-3), 2.0, "methods"),
+    "methods-backstepping": (
+        "docs/coupling.md",
+        "paper-sine-backstepping.toml",
+        (4e-3, 2e-3, 1e-3),
+        2.0,
+        "methods",
+    ),  # fmt: skip
+}
+
+
+def block(name: str) -> re.Pattern:
+    return re.compile(
+        rf"(<!-- regress:{re.escape(name)}:begin -->\n).*?(<!-- regress:{re.escape(name)}:end -->)", re.S
+    )
+
+
+def measure(name: str, root: Path = ROOT) -> str:
+    """The table of ``TABLES[name]``, measured now."""
+    from ..engine import scenario as scenario_file
+    from . import regress
+
+    _, path, steps, horizon, study = TABLES[name]
+    sc = scenario_file.load(root / "scenarios" / path)
+    steps = list(steps or sc.regress_steps)
+    sc = sc.with_changes(stop_time=sc.start_time + (horizon or sc.regress_horizon or sc.stop_time))
+    if study == "methods":
+        return regress.methods_table(regress.methods(sc, steps), wall=False)
+    return regress.table(regress.regress(sc, steps), wall=False)
+
+
+def render(text: str, tables: dict[str, str]) -> str:
+    """``text`` with each block of ``tables`` (name -> table) replaced."""
+    for name, table in tables.items():
+        pattern = block(name)
+        if not pattern.search(text):
+            raise ValueError(f"no <!-- regress:{name}:begin --> ... <!-- regress:{name}:end --> block")
+        text = pattern.sub(lambda m, t=table: m.group(1) + t + "\n" + m.group(2), text)
+    return text
+
+
+def pages(root: Path = ROOT) -> dict[Path, list[str]]:
+    out: dict[Path, list[str]] = {}
+    for name, (page, *_) in TABLES.items():
+        out.setdefault(root / page, []).append(name)
+    return out
+
+
+def main(argv=None) -> int:
+    root = Path.cwd()
+    for page, names in pages(root).items():
+        text = page.read_text()
+        new = render(text, {n: measure(n, root) for n in names})
+        if new != text:
+            page.write_text(new)
+        print(f"{page.relative_to(root)}: {'updated' if new != text else 'current'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
