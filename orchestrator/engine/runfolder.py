@@ -145,15 +145,18 @@ def check_writable(path: Path, argument: str, *, folder: bool) -> None:
         raise ScenarioError(argument, [f"{str(path)!r} {problem}"])
 
 
-def check_output_folder(path: Path, argument: str = "--out", *, overwrite: bool = False) -> None:
-    """Refuse, before any work, an output folder that cannot be this command's: exit 2 with the reason."""
+def check_output_folder(
+    path: Path, argument: str = "--out", *, overwrite: bool = False, markers: tuple = ()
+) -> None:
+    """Refuse, before any work, an output folder that cannot be this command's: exit 2 with the reason.
+    ``markers``: more files that mark a folder as pneucosim's (a resumable command's log)."""
     path = Path(path)
     problem = _unwritable(path, folder=True)
     if problem is None:
         if path.is_dir() and any(path.iterdir()):
             if not overwrite:
                 problem = "is not empty (give --overwrite to clear it, or another folder)"
-            elif not any((path / m).exists() for m in MARKERS):
+            elif not any((path / m).exists() for m in (*MARKERS, *markers)):
                 problem = "is not empty and was not written by pneucosim: --overwrite clears only pneucosim's folders"
     if problem:
         raise ScenarioError(argument, [f"{str(path)!r} {problem}"])
@@ -171,11 +174,16 @@ class RunFolder:
         overwrite: bool = False,
         resume: bool = False,
         log: str = "cases.jsonl",
+        spec: str | None = None,
+        same_spec_only: bool = True,
     ):
         self.path = Path(path)
         self.command, self.argument = command, argument
         self.overwrite, self.resume = overwrite, resume
         self.log = log  #: the file a resumable command appends to (what marks the folder as its own)
+        #: a resumable command's specification as a hash (recorded in ``metadata.json``); with
+        #: ``same_spec_only`` a folder of another specification is refused, not resumed
+        self.spec, self.same_spec_only = spec, same_spec_only
         self._locked = False
 
     @property
@@ -184,36 +192,74 @@ class RunFolder:
 
     def __enter__(self):
         if not self.resume or self.overwrite:
-            check_output_folder(self.path, self.argument, overwrite=self.overwrite)
-        else:  # a folder to resume: new, empty, or one that holds what this kind of command wrote
+            markers = (self.log,) if self.resume else ()
+            check_output_folder(self.path, self.argument, overwrite=self.overwrite, markers=markers)
+        else:  # a folder to resume: new, empty, or one that holds what this command wrote
             check_writable(self.path, self.argument, folder=True)
-            if self.path.is_dir() and any(self.path.iterdir()):
-                if not any((self.path / m).exists() for m in (self.log, LOCK)):
-                    raise ScenarioError(
-                        self.argument,
-                        [f"{str(self.path)!r} is not empty and holds no {self.command} to resume"],
-                    )
+            self._check_resumable()
         self.path.mkdir(parents=True, exist_ok=True)
         self._lock()
         if self.overwrite:
             for p in self.path.iterdir():
                 if p.name != LOCK:
                     shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
-        if not self.resume:
-            write_json(self.metadata, {"run": self._run("running")})
+        write_json(self.metadata, {"run": self._run("running")})
         return self
 
+    def _check_resumable(self) -> None:
+        """A resumable command takes a folder that is new or empty, holds only a lock, or is its own: its
+        ``metadata.json`` names this command (and, with ``same_spec_only``, this specification). A folder
+        of an older pneucosim (the log, no ``metadata.json``) is its own too."""
+        if not self.path.is_dir():
+            return
+        names = {p.name for p in self.path.iterdir()} - {LOCK}
+        if not names:
+            return  # a lock alone: whether its owner lives is the lock's question
+        where = repr(str(self.path))
+        try:
+            run = json.loads(self.metadata.read_text())["run"]
+            command, spec = run["command"], run.get("spec")
+        except FileNotFoundError:
+            if self.log in names:
+                return
+            raise ScenarioError(
+                self.argument, [f"{where} is not empty and holds no {self.command} to resume"]
+            ) from None
+        except (OSError, ValueError, KeyError, TypeError):
+            command, spec = None, None
+        if command != self.command:
+            what = (
+                f"the output of `pneucosim {command}`"
+                if isinstance(command, str)
+                else "no readable metadata.json"
+            )
+            raise ScenarioError(
+                self.argument,
+                [f"{where} holds {what}, not a {self.command} to resume (give another folder, or --overwrite "
+                 "to clear it)"],
+            )  # fmt: skip
+        if self.same_spec_only and self.spec is not None and spec != self.spec:
+            raise ScenarioError(
+                self.argument,
+                [f"{where} holds another {self.command}: its specification (a hash of every file and "
+                 "setting its results depend on) differs from this one's, so it is not resumed (give "
+                 "another folder, or --overwrite to replace it)"],
+            )  # fmt: skip
+
     def _run(self, status: str) -> dict:
-        return {
+        run = {
             "command": self.command,
             "complete": status == "complete",
             "status": status,
             "pid": os.getpid(),
         }
+        if self.spec is not None:
+            run["spec"] = self.spec
+        return run
 
     def __exit__(self, exc_type, exc, tb):
         try:
-            if not self.resume:
+            if self._locked:
                 self._finish(exc)
         finally:
             if self._locked:
