@@ -5,8 +5,11 @@ for a case whose worker died too)."""
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import logging
 import os
+import signal
 import tempfile
 from pathlib import Path
 
@@ -56,14 +59,80 @@ def materialise(p: dict) -> Path:
     return scenario_path
 
 
+@contextlib.contextmanager
+def _terminal_signals_blocked():
+    """Block SIGINT, SIGTERM and SIGHUP in this thread while a local cluster starts.
+
+    A terminal sends Ctrl-C (and SIGHUP) to its whole foreground process group: the local worker processes
+    would die of it, and their running cases be recorded as failed. A signal mask is inherited by every
+    thread started from this one (the cluster's event loop, the threads that start the worker processes)
+    and kept across ``exec``, so the workers -- those started now and those a nanny starts again later --
+    never see these signals: only this process does, and it decides at its next safe point
+    (``runfolder.checkpoint``). A signal that arrives meanwhile is not lost: it is held until the mask is
+    restored, or taken by another thread of this process (either way the handler runs). The workers still
+    end when this process closes the cluster (a message, then SIGKILL) and when it dies (the nanny's pipe
+    closes)."""
+    from ..engine.runfolder import SIGNALS
+
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX: no process groups to share a Ctrl-C with
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    # multiprocessing starts its resource tracker with the first worker process, and then unblocks SIGINT
+    # and SIGTERM in the thread that started it: started here, with the mask held, it is not started later
+    # from the threads that start the workers
+    resource_tracker.ensure_running()
+    signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 #: how long to wait for a remote scheduler to answer [s]
 SCHEDULER_TIMEOUT = 20
+
+
+class SchedulerLost(RuntimeError):
+    """The connection to the Dask scheduler was lost while cases ran: what finished is recorded, the rest
+    runs on a resume."""
+
+    def __init__(self, scheduler: str | None, cause: BaseException):
+        self.scheduler, self.cause = scheduler, cause
+        where = f"the Dask scheduler at {scheduler}" if scheduler else "the local Dask scheduler"
+        super().__init__(f"lost the connection to {where} ({type(cause).__name__})")
+
+
+def check_scheduler_answers(scheduler: str) -> None:
+    """Refuse (``ScenarioError`` on ``--scheduler``, exit 2) an address where nothing listens, at once: a
+    refused TCP connection says so without the Dask client's retries until its timeout."""
+    import re
+    import socket
+
+    from ..engine.errors import ScenarioError
+
+    m = re.fullmatch(r"(?:(tcp|tls|ws|wss)://)?\[?([^\[\]]+?)\]?:(\d{1,5})", scheduler)
+    if m is None:  # another scheme (ucx): left to the Dask client
+        return
+    host, port = m.group(2), int(m.group(3))
+    try:
+        with socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT):
+            pass
+    except OSError as exc:
+        raise ScenarioError(
+            "--scheduler", [f"{scheduler!r}: no Dask scheduler answers there ({exc.strerror or exc})"]
+        ) from None
 
 
 def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress):
     """``task[0](remote payload, case, *task[1:])`` for every case of ``todo`` on Dask worker processes (a
     local cluster of ``workers``, or the cluster at ``scheduler``); yield each row as it ends, a row for a
-    case whose worker died too. Sweeps and tunings run their cases through here."""
+    case whose worker died too. Sweeps and tunings run their cases through here.
+
+    Raises ``SchedulerLost`` when the scheduler goes away meanwhile (no case is then recorded as failed for
+    it), and ``runfolder.Interrupted`` at the first safe point after a signal."""
     import dask
     from dask.distributed import Client, LocalCluster
 
@@ -82,24 +151,55 @@ def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress)
         # A worker holds only the task it runs (saturation 1.0), so the death is blamed on that case alone
         # and not on the cases queued behind it.
         config = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
-        with dask.config.set(config):
+        with dask.config.set(config), _terminal_signals_blocked():
             cluster = LocalCluster(
                 n_workers=workers or os.cpu_count() or 1,
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address="127.0.0.1:0",  # a free port: two clusters at once do not collide
+                # a worker's warnings when the cluster closes under a running case (cancelled: it is run
+                # again on resume) are no news to the user
+                silence_logs=logging.ERROR,
             )
-        client = Client(cluster)
+            client = Client(cluster)
     try:
-        yield from _gather_rows(client, todo, p, progress, task)
+        yield from _gather_rows(client, todo, p, progress, task, scheduler)
     finally:
-        client.close()
+        _close_quietly(client, cluster)
         if cluster is not None:
-            cluster.close()
             # workers stopped in the middle of a case could not clean up: their processes are gone now
             from ..engine.runfolder import remove_dead_extractions
 
             remove_dead_extractions()
+
+
+def _close_quietly(client, cluster) -> None:
+    """Close the client and the local cluster; a scheduler already gone is no news then (the error that
+    brought us here is)."""
+    quiet = [logging.getLogger(n) for n in ("distributed", "distributed.client", "distributed.batched")]
+    levels = [lg.level for lg in quiet]
+    for lg in quiet:
+        lg.setLevel(logging.CRITICAL)
+    try:
+        for thing in (client, cluster):
+            if thing is not None:
+                try:
+                    thing.close()
+                except Exception:  # noqa: BLE001 (a connection already lost)
+                    pass
+    finally:
+        for lg, level in zip(quiet, levels):
+            lg.setLevel(level)
+
+
+def _connection_lost(client, exc: BaseException) -> bool:
+    """Whether ``exc``, raised by a call to the client or by a task's result, means the scheduler is gone
+    (the client reconnecting or closed, a closed comm, futures cancelled with the connection)."""
+    from distributed.comm import CommClosedError
+
+    if isinstance(exc, CommClosedError) or "scheduler-connection-lost" in str(exc):
+        return True
+    return client.status not in ("running", "newly-created")
 
 
 #: how often a case lost with a worker it did not kill (a finished result or the scattered inputs went
@@ -107,13 +207,15 @@ def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress)
 LOST_CASE_RETRIES = 3
 
 
-def _gather_rows(client, todo: list, p: dict, progress, task: tuple):
+def _gather_rows(client, todo: list, p: dict, progress, task: tuple, scheduler=None):
     """Run ``todo`` on the cluster, yield each row as its task ends.
 
     No more cases are handed out than the cluster has worker threads: a worker then holds only the case it
     runs, and when it dies (``KilledWorker``) that case alone is to blame. Any other loss -- a finished
     result or the scattered inputs gone down with a process another case killed -- is the cluster's, and
-    the case runs again (at most ``LOST_CASE_RETRIES`` times).
+    the case runs again (at most ``LOST_CASE_RETRIES`` times). A signal (seen at the safe point of each
+    0.1 s poll) or the loss of the scheduler ends the loop: neither is the fault of a case, so no row is
+    yielded for the cases that were running then.
     """
     from dask.distributed import KilledWorker, wait
 
@@ -131,23 +233,33 @@ def _gather_rows(client, todo: list, p: dict, progress, task: tuple):
         )
         running[fut] = (case, attempt)
 
+    def cluster_failed(exc: BaseException) -> None:
+        checkpoint()  # a signal first: whatever failed then failed because we stop
+        if _connection_lost(client, exc):
+            raise SchedulerLost(scheduler, exc) from exc
+
     waiting = [(c, 0) for c in reversed(todo)]  # popped from the end: in sweep order
     running: dict = {}
     finished = 0
     while waiting or running:
         checkpoint()  # at least every 0.1 s: a signal is seen at once (runfolder.STOP)
-        slots = max(1, sum(client.nthreads().values()))
-        while waiting and len(running) < slots:
-            submit(*waiting.pop())
         try:
-            wait(list(running), timeout=0.1, return_when="FIRST_COMPLETED")
-        except TimeoutError:
-            pass
+            slots = max(1, sum(client.nthreads().values()))
+            while waiting and len(running) < slots:
+                submit(*waiting.pop())
+            try:
+                wait(list(running), timeout=0.1, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                pass
+        except Exception as exc:
+            cluster_failed(exc)
+            raise
         for fut in [f for f in running if f.done()]:
             case, attempt = running.pop(fut)
             try:
                 row = fut.result()
             except Exception as exc:
+                cluster_failed(exc)
                 if not isinstance(exc, KilledWorker) and attempt < LOST_CASE_RETRIES:
                     waiting.append((case, attempt + 1))
                     continue
