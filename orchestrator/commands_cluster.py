@@ -7,8 +7,9 @@ import sys
 from pathlib import Path
 
 from .commands import Progress, default_out
-from .engine.errors import ScenarioError
+from .engine.errors import EXIT_FAILED, ScenarioError
 from .engine.runfolder import RunFolder
+from .studies.tasks import SchedulerLost, check_scheduler_answers, scenario_payload
 
 
 def cmd_sweep(args) -> int:
@@ -21,21 +22,37 @@ def cmd_sweep(args) -> int:
         _check_scheduler(args.scheduler)
     out = Path(args.out) if args.out else default_out(f"{sweep.path.stem}")
     sw.check_axes(sweep)
-    with RunFolder(out, "sweep", overwrite=args.overwrite, resume=True):
-        context = sw.context(sweep)
-        n_cases = len(sweep.cases())
-        done = len(sw.resumable(sw.read_rows(out), sweep, context, retry_failed=args.retry_failed))
-        if not args.quiet:
-            where = args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
-            print(f"{n_cases} cases ({done} already in {out}), on {where}", file=sys.stderr)
-        rows = sw.run(
-            sweep,
-            out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=Progress("sweep", not args.quiet),
-            retry_failed=args.retry_failed,
-        )
+    if args.scheduler is not None:
+        check_scheduler_answers(args.scheduler)
+    context = sw.context(sweep)
+    # a changed sweep into its own folder resumes: each case's identity says which results still hold
+    folder = RunFolder(
+        out,
+        "sweep",
+        overwrite=args.overwrite,
+        resume=True,
+        spec=sw.specification(sweep, context),
+        same_spec_only=False,
+    )
+    try:
+        with folder:
+            n_cases = len(sweep.cases())
+            done = len(sw.resumable(sw.read_rows(out), sweep, context, retry_failed=args.retry_failed))
+            if not args.quiet:
+                where = (
+                    args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
+                )
+                print(f"{n_cases} cases ({done} already in {out}), on {where}", file=sys.stderr)
+            rows = sw.run(
+                sweep,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                progress=Progress("sweep", not args.quiet),
+                retry_failed=args.retry_failed,
+            )
+    except SchedulerLost as exc:
+        return _scheduler_lost(exc, "sweep", out / "cases.jsonl", "cases")
     failed = [r for r in rows if r["status"] != "ok"]
     print(f"wrote {out / 'sweep.csv'}: {len(rows)} cases, {len(failed)} not ok")
     for r in failed[:10]:
@@ -67,15 +84,34 @@ def cmd_tune(args) -> int:
     else:
         raise ScenarioError("--params", ["a scenario needs --params NAME[,NAME...] (or give a tuning file)"])
     out = Path(args.out)
-    with RunFolder(out, "tune", overwrite=args.overwrite, resume=True, log=tune_search.LOG):
-        if not args.quiet:
-            where = args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
-            print(
-                f"tuning {', '.join(p.name for p in t.params)} of {t.base.name}: about {t.budget} evaluations "
-                f"(co-simulation at h and h/{t.finer}{', reference' if t.reference else ''}), on {where}",
-                file=sys.stderr,
+    if args.scheduler is not None:
+        check_scheduler_answers(args.scheduler)
+    payload = scenario_payload(t.base)
+    folder = RunFolder(
+        out,
+        "tune",
+        overwrite=args.overwrite,
+        resume=True,
+        log=tune_search.LOG,
+        spec=tune_search.specification(t, payload),
+    )
+    try:
+        with folder:
+            if not args.quiet:
+                where = (
+                    args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
+                )
+                print(
+                    f"tuning {', '.join(p.name for p in t.params)} of {t.base.name}: about {t.budget} "
+                    f"evaluations (co-simulation at h and h/{t.finer}{', reference' if t.reference else ''}), "
+                    f"on {where}",
+                    file=sys.stderr,
+                )
+            summary = tune_search.run(
+                t, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet, payload=payload
             )
-        summary = tune_search.run(t, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet)
+    except SchedulerLost as exc:
+        return _scheduler_lost(exc, "tuning", out / tune_search.LOG, "evaluations")
     best = ", ".join(f"{k} = {v:.6g}" for k, v in summary["best"].items())
     print(f"best: {best}; robust score {summary['score']:.4g}")
     for label, r in (summary["runs"] or {}).items():
@@ -83,6 +119,23 @@ def cmd_tune(args) -> int:
               f"guard {100 * r['guard_fraction']:.1f} %")  # fmt: skip
     print(f"wrote {out / 'tuned.toml'}, {out / 'tuning.json'}, {out / 'convergence.png'}")
     return 0
+
+
+def _scheduler_lost(exc: SchedulerLost, what: str, log: Path, items: str) -> int:
+    """The message for a scheduler lost mid-way (exit 1): what happened, what is kept, how to resume."""
+    try:
+        kept = sum(1 for line in log.read_text().splitlines() if line.strip())
+    except OSError:
+        kept = 0
+    print(
+        f"pneucosim: the {what} stopped: it {exc}.\n"
+        f"  Kept in {log}: the {kept} {items if kept != 1 else items[:-1]} finished before (none is recorded "
+        "as failed for this).\n"
+        f"  To resume, run the same command again: with --scheduler at a scheduler that runs, or without "
+        "--scheduler for a local cluster; only what is not in the log runs.",
+        file=sys.stderr,
+    )
+    return EXIT_FAILED
 
 
 def _check_scheduler(address: str) -> None:

@@ -248,3 +248,253 @@ def test_signals_at_random_moments_end_every_command_complete_or_marked(tmp_path
                 assert (run["status"] == "complete") == run["complete"], where
                 if code == 0:
                     assert run["complete"], where
+
+
+# ---- sweeps and tunings: Ctrl-C to the process group, folders of others, the scheduler ----------------------
+def _own_session(argv: list[str], out: Path, tmpdir: Path, cwd: Path) -> subprocess.Popen:
+    """The command as a terminal runs it: the leader of its own process group, so that ``os.killpg`` sends a
+    signal to it and every process it started (its local Dask workers among them), as Ctrl-C does."""
+    tmpdir.mkdir(parents=True, exist_ok=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "pneucosim.orchestrator.cli", *argv, "--out", str(out)],
+        env={**os.environ, "TMPDIR": str(tmpdir)},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=cwd,
+        start_new_session=True,
+    )
+
+
+def _rows(log: Path) -> list[dict]:
+    return [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
+
+
+def _wait_for_a_new_row(proc: subprocess.Popen, log: Path, before: int, timeout: float = 180.0) -> None:
+    """Until ``log`` holds more than ``before`` rows (the cluster is up and a case ran) or the command ended."""
+    end = time.monotonic() + timeout
+    while proc.poll() is None and len(_rows(log)) <= before:
+        assert time.monotonic() < end, f"no new row in {log} after {timeout} s"
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope="module")
+def own_fmus(fmu_dir, tmp_path_factory) -> Path:
+    """The paper's loop on FMUs of this test session (``fmus/build`` may be rebuilt meanwhile by others)."""
+    ssd = tmp_path_factory.mktemp("own_fmus") / "loop.ssd"
+    ssd.write_text(SYSTEM.read_text().replace("../fmus/build", fmu_dir.as_posix()))
+    return ssd
+
+
+def _own_scenario(folder: Path, stop: float, ssd: Path) -> Path:
+    path = _scenario(folder, stop)
+    path.write_text(path.read_text().replace(SYSTEM.as_posix(), ssd.as_posix()))
+    return path
+
+
+def _dask_commands(tmp: Path, stop: float, ssd: Path) -> dict:
+    """A tiny sweep and a tiny tuning of one short scenario, as command lines without ``--out``."""
+    base = _own_scenario(tmp, stop, ssd)
+    sweep = tmp / "sweep.toml"
+    sweep.write_text(
+        f'base = "{base.name}"\nmode = "grid"\nmetrics = ["rms_acceleration"]\n\n'
+        '[[axis]]\nname = "mass"\nparameter = "plant.m_s0"\n'
+        "values = [450.0, 500.0, 550.0, 600.0, 650.0, 700.0]\n"
+    )
+    return {
+        "sweep": (["sweep", str(sweep)], "cases.jsonl"),
+        "tune": (["tune", str(base), "--params", "k1,omegaG", "--budget", "8"], "evaluations.jsonl"),
+    }
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+def test_ctrl_c_of_a_sweep_or_tuning_loses_doubles_and_fails_nothing(tmp_path, own_fmus, command):
+    """Ctrl-C (SIGINT to the whole process group, workers included) at three seeded random moments, each
+    followed by a resume into the same folder, then a last resume to the end: exit 130 (or 0 if the work was
+    done first), the folder marked, no row of a case it interrupted, and in the end every evaluation of an
+    uninterrupted run exactly once, with the same result. Once, the workers died of the terminal's SIGINT
+    and their cases were recorded as failed (a tuning read them back as score 1000)."""
+    base_argv, log_name = _dask_commands(tmp_path, 0.5 if command == "sweep" else 0.2, own_fmus)[command]
+    argv = [*base_argv, "--workers", "2", "--quiet"]
+    whole = tmp_path / "whole"
+    assert main([*argv, "--out", str(whole)]) == 0
+    out = tmp_path / "stopped"
+    log = out / log_name
+    rng = random.Random(f"ctrl-c {command}")
+    for k in range(3):
+        proc = _own_session(argv, out, tmp_path / f"tmp{k}", tmp_path)
+        _wait_for_a_new_row(proc, log, len(_rows(log)))
+        time.sleep(rng.uniform(0.0, 1.0))
+        with contextlib.suppress(ProcessLookupError):  # it may have ended first
+            os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=300)
+        where = f"{command}, Ctrl-C {k}: exit {proc.returncode}\n{err[-3000:]}"
+        assert proc.returncode in (0, 130), where
+        assert "Traceback" not in err, where
+        assert not (out / LOCK).exists(), where
+        run = json.loads((out / "metadata.json").read_text())["run"]
+        assert run["command"] == command and run["status"] in ("interrupted", "complete"), where
+        if proc.returncode == 0:
+            assert run["status"] == "complete", where
+        rows = _rows(log)
+        assert all(r["status"] == "ok" for r in rows), where  # none falsely failed
+        assert len({r["case"] for r in rows}) == len(rows), where  # none doubled
+    assert main([*argv, "--out", str(out)]) == 0
+    got, want = ({r["case"]: r for r in _rows(folder / log_name)} for folder in (out, whole))
+    assert len(got) == len(_rows(log)) and sorted(got) == sorted(want)  # none lost, none doubled
+    key = "rms_acceleration" if command == "sweep" else "score"
+    assert all(got[c]["status"] == "ok" and got[c][key] == want[c][key] for c in want)
+    assert json.loads((out / "metadata.json").read_text())["run"]["status"] == "complete"
+    if command == "tune":
+        a, b = (json.loads((f / "tuning.json").read_text()) for f in (whole, out))
+        assert a["best"] == b["best"] and a["score"] == b["score"]
+
+
+def test_sweep_and_tune_refuse_the_folder_of_a_killed_run(tmp_path, own_fmus, capsys):
+    """A ``run`` killed with -9 leaves ``metadata.json`` saying running and its lock: that folder is the
+    run's, and a sweep or a tuning once took it as its own and wrote beside its results."""
+    commands = _dask_commands(tmp_path, 0.01, own_fmus)
+    out = tmp_path / "killed"
+    assert main(["run", commands["tune"][0][1], "--out", str(out), "--quiet"]) == 0
+    meta = json.loads((out / "metadata.json").read_text())
+    meta["run"].update(status="running", complete=False, pid=2**22 + 12345)  # beyond pid_max: dead
+    (out / "metadata.json").write_text(json.dumps(meta))
+    (out / LOCK).write_text(f"{2**22 + 12345}\n")
+    before = _snapshot(out)
+    for argv, _ in commands.values():
+        assert main([*argv, "--workers", "1", "--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert "holds the output of `pneucosim run`, not a" in err and "--overwrite" in err, err
+        assert _snapshot(out) == before
+
+
+def test_a_tuning_folder_resumes_only_its_own_tuning_and_mends_a_torn_line(tmp_path, own_fmus, capsys):
+    """A different tuning into a tuning's folder is refused (once both tunings' rows were mixed), its
+    ``--overwrite`` replaces it (once refused, as not pneucosim's), and a torn last line of the log is
+    dropped and its evaluation run again, not joined to the next row and lost for good."""
+    out = tmp_path / "tuning"
+    base = _dask_commands(tmp_path, 0.01, own_fmus)["tune"][0][1]
+    argv = ["tune", base, "--params", "k1", "--budget", "4", "--workers", "1", "--quiet"]
+    assert main([*argv, "--out", str(out)]) == 0
+    log = out / "evaluations.jsonl"
+    whole = _rows(log)
+    assert len(whole) >= 4 and json.loads((out / "metadata.json").read_text())["run"]["status"] == "complete"
+    text = log.read_text()
+    log.write_text(text[: len(text) - 25])  # killed while writing its last row
+    assert main([*argv, "--out", str(out)]) == 0
+    assert _rows(log) == whole[:-1] + [{**whole[-1], "wall_time": _rows(log)[-1]["wall_time"]}]
+    capsys.readouterr()
+    before = _snapshot(out)
+    for other in (["--seed", "2"], ["--budget", "5"]):
+        assert main([*argv, *other, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "holds another tune: its specification" in err and "--overwrite" in err, err
+        assert _snapshot(out) == before
+    assert main([*argv, "--seed", "2", "--out", str(out), "--overwrite"]) == 0
+    new = _rows(log)
+    assert new and {r["context"] for r in new}.isdisjoint({r["context"] for r in whole})
+    assert json.loads((out / "metadata.json").read_text())["run"]["status"] == "complete"
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+def test_a_scheduler_address_where_nothing_answers_is_refused_at_once(tmp_path, own_fmus, capsys, command):
+    """``tune`` once waited 22 s and failed with scipy's "The map-like callable must be of the form ..."."""
+    address = f"tcp://127.0.0.1:{_free_port()}"
+    argv = _dask_commands(tmp_path, 0.01, own_fmus)[command][0]
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    assert main([*argv, "--scheduler", address, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"--scheduler: 1 problem(s):\n  - {address!r}: no Dask scheduler answers there" in err, err
+    assert not out.exists() and time.monotonic() - t0 < 15
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+def test_a_scheduler_lost_mid_way_ends_with_a_message_and_the_work_resumes(tmp_path, own_fmus, command):
+    """The scheduler killed after the first row: exit 1 with a message that says what happened and how to
+    resume (once 3-4 tracebacks), the folder marked failed, no row failed for it; the resume completes."""
+    base_argv, log_name = _dask_commands(tmp_path, 1.0 if command == "sweep" else 0.2, own_fmus)[command]
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    dask = [sys.executable, "-m"]
+    started = [
+        subprocess.Popen(
+            [
+                *dask,
+                "distributed.cli.dask_scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--dashboard-address",
+                "127.0.0.1:0",
+            ],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        ),  # fmt: skip
+    ]
+    try:
+        import socket
+
+        end = time.monotonic() + 120
+        while True:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                assert time.monotonic() < end, "the scheduler did not start"
+                time.sleep(0.1)
+        started.append(
+            subprocess.Popen(
+                [
+                    *dask,
+                    "distributed.cli.dask_worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    "1",
+                    "--no-dashboard",
+                ],
+                env=env,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )  # fmt: skip
+        )
+        out = tmp_path / "out"
+        log = out / log_name
+        proc = _own_session([*base_argv, "--scheduler", address, "--quiet"], out, tmp_path / "tmp", tmp_path)
+        _wait_for_a_new_row(proc, log, 0)
+        os.killpg(started[0].pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=300)
+    finally:
+        for p in started:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    where = f"exit {proc.returncode}\n{err[-3000:]}"
+    assert proc.returncode == 1, where
+    assert "Traceback" not in err, where
+    assert f"lost the connection to the Dask scheduler at {address}" in err and "To resume" in err, where
+    run = json.loads((out / "metadata.json").read_text())["run"]
+    assert run["status"] == "failed" and not (out / LOCK).exists(), where
+    rows = _rows(log)
+    assert rows and all(r["status"] == "ok" for r in rows), where
+    assert main([*base_argv, "--workers", "1", "--quiet", "--out", str(out)]) == 0
+    again = _rows(log)
+    assert again[: len(rows)] == rows and len({r["case"] for r in again}) == len(again)
+    assert all(r["status"] == "ok" for r in again)

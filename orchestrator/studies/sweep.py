@@ -125,6 +125,13 @@ def context(sweep: Sweep) -> str:
     return h.hexdigest()
 
 
+def specification(sweep: Sweep, context_hash: str) -> str:
+    """The whole sweep as a hash: what every case shares (``context``) and every case's values. Recorded in
+    the folder's ``metadata.json``; resuming needs only each case's ``identity``."""
+    key = json.dumps({"context": context_hash, "cases": sweep.cases()}, sort_keys=True, default=repr)
+    return hashlib.sha256(key.encode()).hexdigest()
+
+
 def identity(context_hash: str, case: dict) -> str:
     """The identity of one effective case (see ``context``)."""
     key = context_hash + json.dumps(case["values"], sort_keys=True)

@@ -29,6 +29,13 @@ def context(t: Tuning, p: dict) -> str:
     return h.hexdigest()[:16]
 
 
+def specification(t: Tuning, p: dict) -> str:
+    """The whole tuning as a hash: what an evaluation depends on (``context``) and the budget, which sets
+    the population and so the candidates. A tuning folder resumes only the tuning of this hash."""
+    key = json.dumps({"context": context(t, p), "budget": t.budget}, sort_keys=True)
+    return hashlib.sha256(key.encode()).hexdigest()
+
+
 def _case(t: Tuning, ctx: str, x) -> dict:
     values = {prm.name: prm.value(float(u)) for prm, u in zip(t.params, x)}
     key = hashlib.sha256((ctx + json.dumps(values, sort_keys=True)).encode()).hexdigest()[:12]
@@ -36,15 +43,26 @@ def _case(t: Tuning, ctx: str, x) -> dict:
 
 
 def _read_log(path: Path, ctx: str) -> dict:
-    rows = {}
+    """case -> row of the log for the evaluations of context ``ctx``.
+
+    The log is first rewritten without any line that is not a whole row (one cut short by a kill): the
+    next row is then appended on a line of its own, not joined to the fragment (and lost with it)."""
+    rows, whole = {}, []
     if path.exists():
-        for line in path.read_text().splitlines():
+        text = path.read_text()
+        for line in text.splitlines():
             try:
                 row = json.loads(line)
-            except ValueError:  # a line cut short by a kill
+                case = row["case"]
+            except (ValueError, KeyError, TypeError):  # a line cut short by a kill
                 continue
+            whole.append(line)
             if row.get("context") == ctx:
-                rows[row["case"]] = row
+                rows[case] = row
+        if text != "".join(line + "\n" for line in whole):
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            tmp.write_text("".join(line + "\n" for line in whole))
+            tmp.replace(path)
     return rows
 
 
@@ -112,15 +130,23 @@ def _summary(t: Tuning, g: _Generations, message: str) -> dict:
     }
 
 
-def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) -> dict:
-    """Tune; write the results into ``out_dir``; return the summary (``tuning.json``)."""
-    from scipy.optimize import differential_evolution
+class _Escape(BaseException):
+    """Carries an error of a generation out through scipy, which would take some for its own (a
+    ``TypeError`` becomes "The map-like callable must be of the form f(func, iterable)")."""
 
+    def __init__(self, error: Exception):
+        super().__init__(str(error))
+        self.error = error
+
+
+def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, payload=None) -> dict:
+    """Tune; write the results into ``out_dir``; return the summary (``tuning.json``). ``payload``: the
+    base scenario's ``scenario_payload`` where the caller has it already."""
     from ..engine import scenario
     from . import cosim
 
     out_dir = Path(out_dir)
-    p = scenario_payload(t.base)
+    p = payload if payload is not None else scenario_payload(t.base)
     ctx = context(t, p)
     _, mds, params = cosim.load_system(scenario.load(t.base))
     base_values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
@@ -128,14 +154,32 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) 
     g = _Generations(t, ctx, p, _read_log(out_dir / LOG, ctx), out_dir, workers=workers, scheduler=scheduler)
 
     def generation(func, xs):
-        scores = g(func, xs)
+        try:
+            scores = g(func, xs)
+        except Exception as exc:
+            raise _Escape(exc) from exc
         if not quiet:
             print(f"  generation {g.generation}: {len(g.history)} evaluations ({g.last_run} run now), "
                   f"best score {g.best['score_value']:.4g}", file=sys.stderr, flush=True)  # fmt: skip
         return scores
 
     pop = t.population()
-    res = differential_evolution(
+    try:
+        res = _search(t, pop, base_values, generation)
+    except _Escape as escape:
+        raise escape.error from None
+    summary = _summary(t, g, str(res.message))
+    (out_dir / "tuning.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    convergence_plot(g.history, out_dir / "convergence.png")
+    write_scenario(t, summary["best"], out_dir / "tuned.toml", score=summary["score"])
+    return summary
+
+
+def _search(t: Tuning, pop: int, base_values: dict, generation):
+    """Seeded differential evolution over the unit cube, ``generation`` evaluating each population."""
+    from scipy.optimize import differential_evolution
+
+    return differential_evolution(
         lambda x: FAILED,  # never called: the generations compute every score (a population at a time)
         bounds=[(0.0, 1.0)] * len(t.params),
         x0=_start(t, base_values),
@@ -148,11 +192,6 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False) 
         tol=0.0,
         atol=0.0,
     )
-    summary = _summary(t, g, str(res.message))
-    (out_dir / "tuning.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-    convergence_plot(g.history, out_dir / "convergence.png")
-    write_scenario(t, summary["best"], out_dir / "tuned.toml", score=summary["score"])
-    return summary
 
 
 def convergence_plot(history: list[dict], path: Path) -> Path:
