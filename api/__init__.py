@@ -42,7 +42,7 @@ def _leave_at_once(signum, frame) -> None:
 if _os.path.basename(getattr(_sys.modules.get("__main__"), "__file__", None) or "") in (
     "pneucosim",
     "pneucosim.exe",
-):
+) or getattr(_sys, "orig_argv", [])[1:3] == ["-m", "pneucosim.orchestrator.cli"]:  # or ``python -m``
     for _s in _SIGNALS:
         _signal.signal(_s, _leave_at_once)
 

@@ -12,6 +12,7 @@ import io
 import json
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -27,6 +28,8 @@ from pneucosim.orchestrator.engine.runfolder import LOCK
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
+#: a traceback line in a file of pneucosim's own code: never allowed after a signal
+OURS = re.compile(r'File "' + re.escape(str(ROOT)) + r"/(api|fmus|controller|orchestrator)/")
 PAPER = ROOT / "scenarios" / "paper-sine.toml"
 SYSTEM = ROOT / "scenarios" / "paper-loop.ssd"
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -229,7 +232,10 @@ def test_signals_at_random_moments_end_every_command_complete_or_marked(tmp_path
             name, signum, after = futures[fut]
             code, err, out, tmpdir = fut.result()
             where = f"{name}, {signal.Signals(signum).name} after {after:.2f} s: exit {code}\n{err[-2000:]}"
-            assert "Traceback" not in err, where
+            if "Traceback" in err:  # only the interpreter's own start-up (tests/test_signals_at_start.py)
+                assert not OURS.search(err) and ("<frozen site>" in err or "<frozen runpy>" in err), where
+                assert not out.exists(), where
+                continue
             if code == -signum:  # before pneucosim's handlers existed (interpreter start-up): nothing written
                 assert not out.exists(), where
                 continue
