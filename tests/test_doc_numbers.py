@@ -92,6 +92,95 @@ class Metrics(dict):
             raise AttributeError(name) from None
 
 
+@functools.cache
+def _regressed(name: str, steps: tuple, horizon, changes: tuple):
+    """``pneucosim.regress`` of a shipped scenario (a ``Table``): ``regressed("paper-sine-passive", [2e-3,
+    1e-3, 5e-4], 2.0, extrapolation="zoh").column("plant.z_s order")``."""
+    import pneucosim
+
+    path = ROOT / "scenarios" / f"{name}.toml"
+    return pneucosim.regress(path, list(steps), horizon, **dict(_thaw(changes)))
+
+
+def _generated(name: str) -> dict:
+    """The rows of the generated table ``<!-- regress:NAME:begin -->`` as committed (tests/test_docs.py holds
+    it to what the code gives), keyed by the first cell (``"0.004"``) or, in a ``--methods`` table, by method
+    and setting (``"fixed zoh, h = 0.001 s"``). A cell is a number, a tuple (``a / b / c``, ``steps
+    (rejected)``), None for a dash, or its text."""
+
+    def cell(text: str):
+        parts = [p.strip() for p in re.split(r" / | \(|\)", text) if p.strip()]
+        values = [None if p == "—" else float(p) if re.fullmatch(r"[-+.\deE]+", p) else p for p in parts]
+        return values[0] if len(values) == 1 else tuple(values)
+
+    tag = re.escape(name)
+    block = re.compile(rf"<!-- regress:{tag}:begin -->\n(.*?)<!-- regress:{tag}:end", re.S)
+    for page in PAGES:
+        m = block.search(page.read_text())
+        if m:
+            rows = m.group(1).split("\n")[:-1]
+            lines = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in rows]
+            head = lines[0]
+            key = (lambda c: f"{c[0]}, {c[1]}") if head[1] == "setting" else (lambda c: c[0])
+            return {key(c): Metrics(zip(head, map(cell, c))) for c in lines[2:]}
+    raise KeyError(f"no generated table {name!r}")
+
+
+def _diff(a, b, name: str | None = None) -> float:
+    """The largest difference of signal ``name`` between two ``Result``s on the same grid; without a name,
+    the largest over every signal they share, each relative to its largest magnitude in ``b``."""
+    import numpy as np
+
+    if name is not None:
+        return float(np.max(np.abs(a.signals[name] - b.signals[name])))
+    scale = {k: np.max(np.abs(b.signals[k])) for k in a.signals if k in b.signals}
+    return max(float(np.max(np.abs(a.signals[k] - b.signals[k])) / s) for k, s in scale.items() if s > 0)
+
+
+def _spread(name: str) -> float:
+    """How far one timed repeat of a recorded benchmark lies from the median of its row, at most [%]."""
+    import statistics
+
+    series = []
+
+    def walk(x):
+        if isinstance(x, dict):
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, list) and x and all(isinstance(v, (int, float)) for v in x):
+            series.append(x)
+        elif isinstance(x, list) and x and all(isinstance(v, dict) for v in x):
+            series.extend([r[k] for r in x] for k in x[0] if k.endswith("_s"))
+
+    walk(_json(ROOT / "benchmarks" / "recorded" / f"{name}.json"))
+    return max(100.0 * abs(v / statistics.median(s) - 1.0) for s in series for v in s)
+
+
+def _wk_routes(result) -> Metrics:
+    """``result``'s body acceleration weighted by W_k the former way (the four sections multiplied out, then
+    ``scipy.signal.bilinear`` and ``tf2sos``) and by scipy's zero-pole route, against the section-wise filter
+    the metrics use: ``tf2sos`` and ``zpk``, their largest difference relative to its largest value; ``rms``,
+    the relative change of the W_k RMS the former way."""
+    import numpy as np
+    from pneucosim.orchestrator.studies import metrics
+    from scipy import signal
+
+    acc, t = result.signals["plant.zddot_s"], result.signals["time"]
+    fs = 1.0 / (t[1] - t[0])
+    new = metrics.wk_filter(acc, fs)
+    num = den = np.array([1.0])
+    for b, a in metrics.wk_sections():
+        num, den = np.polymul(num, np.trim_zeros(np.array(b), "f")), np.polymul(den, a)
+    old = signal.sosfilt(signal.tf2sos(*signal.bilinear(num, den, fs)), acc)
+    zpk = signal.sosfilt(signal.zpk2sos(*signal.bilinear_zpk(*signal.tf2zpk(num, den), fs)), acc)
+    scale = float(np.max(np.abs(new)))
+    return Metrics(
+        tf2sos=float(np.max(np.abs(old - new))) / scale,
+        zpk=float(np.max(np.abs(zpk - new))) / scale,
+        rms=metrics.rms(old) / metrics.rms(new) - 1.0,
+    )
+
+
 NAMESPACE = {
     "co": lambda name, **ch: Metrics(_result("co", name, _key(ch)).metrics),
     "ref": lambda name, **ch: Metrics(_result("ref", name, _key(ch)).metrics),
@@ -105,6 +194,11 @@ NAMESPACE = {
     "max": max,
     "min": min,
     "math": math,
+    "regressed": lambda name, steps, horizon=None, **ch: _regressed(name, tuple(steps), horizon, _key(ch)),
+    "generated": _generated,
+    "diff": _diff,
+    "spread": _spread,
+    "wk_routes": _wk_routes,
 }
 
 
