@@ -394,7 +394,17 @@ def build(out=None, *, native: bool = False, strict: bool = False) -> list[Path]
             kernels.bundle_files()  # what the FMUs would bundle: a library compiled here and verified
         except kernels.KernelError as exc:
             raise BuildError(f"--strict: the compiled kernels cannot be built: {exc}") from exc
-    return BuildResult(builder.build(out))  # without kernels it warns on stderr itself
+    paths = BuildResult(builder.build(out))  # without kernels it warns on stderr itself
+    import shutil
+
+    from .fmus import native as kernels
+
+    if shutil.which(kernels.MINGW) is None:
+        paths.warnings.append(
+            f"no win64 kernels in the FMUs: {kernels.MINGW} is not on PATH (Debian: apt-get install "
+            "gcc-mingw-w64-x86-64); on Windows they compute in Python, with the same results, slower"
+        )
+    return paths
 
 
 class BuildResult(list):

@@ -1,6 +1,6 @@
 """A full-state LQR on the linearised plant: what this valve allows, as a row to measure the others against.
 
-The plant (MODEL.md's equations, with ``x5 = (P - P_atm)*A_as/m_s0``) linearised at the nominal equilibrium
+The plant (docs/model.md's equations, with ``x5 = (P - P_atm)*A_as/m_s0``) linearised at the nominal equilibrium
 (ride height, nominal mass, valve shut: ``x5 = g``), the valve taken as a flow source
 ``mdot = q_as*v`` (``v`` the "flow voltage" after the dead zone and the saturation), the road as zero::
 

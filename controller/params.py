@@ -1,6 +1,6 @@
 """Controller gains: Table 2 of the paper, the PPF constants of Section IV, fuzzy sets and nominal model.
 
-Readings from MODEL.md: Table 2's ``varsigma`` row is both ``varsigma_i`` in (59)/(71) and the leakage
+Readings of docs/model.md: Table 2's ``varsigma`` row is both ``varsigma_i`` in (59)/(71) and the leakage
 ``xi_i``; "sigma_m = 0.5" is the command-filter damping ``o_m``.
 """
 

@@ -1,6 +1,6 @@
 """The proposed adaptive fuzzy output-feedback controller (Section III), as one ODE with explicit state.
 
-Reads only ``y = x_1 = z_s``. Per evaluation (``x_d = 0``, so ``e_1 = x_1``; MODEL.md reads the ``x_1`` of
+Reads only ``y = x_1 = z_s``. Per evaluation (``x_d = 0``, so ``e_1 = x_1``; docs/model.md reads the ``x_1`` of
 (45) and (49) as ``e_1``):
 
     z_1, beta                 PPF transform (43)-(45) of e_1
@@ -9,7 +9,7 @@ Reads only ``y = x_1 = z_s``. Per evaluation (``x_d = 0``, so ``e_1 = x_1``; MOD
     alpha_2 = -beta*z_1 - theta_2^T S_2 - k_2*e_2 - a_2*xtilde_1 + xdot_2^c                 (58)
     e_3 = xhat_5 - x_3^c,  z_3 = e_3 - mu_3                                                 (62), (63)
     u = (-theta_3^T S_3 - a_3*xtilde_1 + xdot_3^c - k_3*e_3 - e_2) / ghat                   (69)
-    ghat = max(theta_G^T S_G, guard_fraction*g3_nominal)            (MODEL.md's guard, also in both observers)
+    ghat = max(theta_G^T S_G, guard_fraction*g3_nominal)            (docs/model.md's guard, also in both observers)
 
 and the states evolve by the observer (29), the serial-parallel model (35), the command filters (19)
 (fed by alpha_1 and alpha_2), the compensators (53), (64) and the adaptive laws

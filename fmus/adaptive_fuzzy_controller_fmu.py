@@ -6,7 +6,7 @@ from .. import controller
 from . import native
 from .slavebase import PneucosimSlave
 
-#: the nominal car's bellow pressure at rest (MODEL.md): the start value of the input ``P``
+#: the nominal car's bellow pressure at rest (docs/model.md): the start value of the input ``P``
 P_EQUILIBRIUM = 101325.0 + 550.0 * 9.81 / 0.0047
 
 

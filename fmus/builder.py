@@ -149,7 +149,18 @@ def _bundle(spec: FmuSpec) -> dict[str, bytes]:
     if spec.native:
         for name, content in _kernel_files().items():
             files[f"fmus/native/{native.platform_tag()}/{name}"] = content
+        for name, content in _win64_kernel_files().items():  # a Windows CPython loads these instead
+            files[f"fmus/native/{native.WIN64_TAG}/{name}"] = content
     return files
+
+
+def _win64_kernel_files() -> dict[str, bytes]:
+    """The win64 kernels and their record, cross-compiled with mingw-w64, or nothing where it is missing:
+    on Windows the FMUs then compute in Python (``pneucosim build`` says so)."""
+    try:
+        return native.bundle_files_win64()
+    except native.KernelError:
+        return {}
 
 
 def _kernel_files() -> dict[str, bytes]:

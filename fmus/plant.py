@@ -1,4 +1,4 @@
-"""Quarter car with a thermodynamic air bellow: eq. (11) of the paper, read as ``shared/spec/MODEL.md`` fixes.
+"""Quarter car with a thermodynamic air bellow: eq. (11) of the paper, read as pneucosim's docs/model.md fixes it.
 
 States ``x = [z_s, zdot_s, z_u, zdot_u, P]``: body and wheel displacement from the nominal static ride
 height [m], their velocities [m/s] and the absolute bellow pressure [Pa]. Inputs ``u = [mdot, z_r, zdot_r]``:
@@ -9,7 +9,7 @@ air mass flow into the bellow [kg/s] and road height [m] and its rate [m/s].
     m_s(t)*zddot_s = (P - P_atm)*A_as - F_s - m_s(t)*g
     m_u   *zddot_u = -(P - P_atm)*A_as + F_s - F_t + m_s0*g
 
-With ``x5 = (P - P_atm)*A_as/m_s`` this is the paper's (11) with ``d2 = -g`` (see MODEL.md).
+With ``x5 = (P - P_atm)*A_as/m_s`` this is the paper's (11) with ``d2 = -g`` (see docs/model.md).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ PRESSURE_INIT = ("adiabatic", "equilibrium", "absolute")
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Table 1 of the paper plus the constants MODEL.md adds. SI units."""
+    """Table 1 of the paper plus the constants docs/model.md adds. SI units."""
 
     m_s0: float = param(550.0, "nominal sprung mass [kg]")
     dm_s: float = param(100.0, "amplitude of the sprung-mass variation m_s0 + dm_s*sin(omega_m*t) [kg]")

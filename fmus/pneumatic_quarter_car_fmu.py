@@ -5,7 +5,7 @@ from .slavebase import PneucosimSlave
 
 
 class PneumaticQuarterCar(PneucosimSlave):
-    """Quarter car with a thermodynamic air bellow, eq. (11) as read by MODEL.md; RK4 sub-steps."""
+    """Quarter car with a thermodynamic air bellow, eq. (11) as read in pneucosim's docs/model.md; RK4 sub-steps."""
 
     KERNELS = native
     PARAMS = plant.PlantParams

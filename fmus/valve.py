@@ -25,7 +25,7 @@ OUTPUTS = ("mdot", "u_applied", "u_dz")
 
 @dataclass(frozen=True)
 class ValveParams:
-    """Valve parameters (MODEL.md defaults; the paper gives none). SI units, voltages in V."""
+    """Valve parameters (docs/model.md's defaults; the paper gives none). SI units, voltages in V."""
 
     u_L: float = param(10.0, "saturation limit of the applied voltage [V]")
     k_a: float = param(1.0, "right slope of the dead zone [-]")

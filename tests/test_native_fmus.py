@@ -487,3 +487,61 @@ def test_outputs_in_initialization_mode_are_the_pythonfmu_ones(native_fmus, fmu_
             fmu.freeInstance()
         assert got[:2] == got[2:], model
         assert all(math.isfinite(v) for v in got[0]), model
+
+
+@pytest.mark.integration
+def test_each_fmus_page_is_written_for_a_tool_user(native_fmus, fmu_dir):
+    """documentation/index.html of both kinds: the equations as maths, what the host needs, the recommended
+    step and the direct feedthrough, the variables; no developer notes (docstrings, files of the checkout)."""
+    import zipfile
+
+    from pneucosim.fmus import documentation
+
+    for model in documentation.EQUATIONS:
+        for kind, path in (("native", native_fmus[model]), ("pythonfmu", fmu_dir / f"{model}.fmu")):
+            page = zipfile.ZipFile(path).read("documentation/index.html").decode()
+            where = f"{kind} {model}"
+            for section in ("<h2>Equations</h2>", "<h2>What the host must provide</h2>", "<h2>Stepping</h2>",
+                            "Recommended communication step: 0.001 s", "<h2>Variables</h2>"):  # fmt: skip
+                assert section in page, f"{where}: no {section!r}"
+            assert documentation.EQUATIONS[model].strip()[:60] in page, where
+            assert "MODEL.md" not in page and "<pre>" not in page, where  # no module docstrings
+    page = zipfile.ZipFile(native_fmus["AdaptiveFuzzyController"]).read("documentation/index.html").decode()
+    assert "Direct feedthrough" in page or "No output depends directly" in page
+
+
+@pytest.mark.integration
+@pytest.mark.skipif(shutil.which(native_build.MINGW) is None, reason="no mingw-w64 (the win64 kernels)")
+@pytest.mark.skipif(_wine() is None, reason="no Wine (Debian: wine64) to run the win64 kernels")
+def test_the_pythonfmu_fmus_bundle_win64_kernels_that_load_and_compute_under_wine(fmu_dir, tmp_path):
+    """The win64 DLL each pythonfmu FMU with kernels bundles (where a 64-bit Windows CPython looks for it,
+    checked against its record), loaded by a mingw-built host under Wine: every symbol the FMUs call is
+    there, and the ISO road it computes is the Linux kernels' to 1e-12 (msvcrt's cos and sin, not glibc's)."""
+    import json
+    import subprocess
+
+    from pneucosim.fmus import native, road
+
+    fmu = zipfile.ZipFile(fmu_dir / "RoadProfile.fmu")
+    names = [n for n in fmu.namelist() if f"/fmus/native/{native.WIN64_TAG}/" in n]
+    dll = next(n for n in names if n.endswith(".dll"))
+    assert dll.endswith(native.library_name("win64")) and f"{dll}.json" in names
+    data, record = fmu.read(dll), json.loads(fmu.read(f"{dll}.json"))
+    assert record["library"] == __import__("hashlib").sha256(data).hexdigest()
+    (tmp_path / "kernels.dll").write_bytes(data)
+    profile = road.Road(road.RoadParams(kind="iso8608", iso_class="C", n_harmonics=500))
+    (tmp_path / "coefficients.bin").write_bytes(bytes(profile.iso_packed))
+    host = tmp_path / "kernels_host.exe"
+    src = ROOT / "tests" / "c_host" / "kernels_host.c"
+    subprocess.run([native_build.MINGW, "-O1", "-std=c99", "-o", str(host), str(src)], check=True)
+    env = {**__import__("os").environ, "WINEPREFIX": str(tmp_path / "wine"), "WINEDEBUG": "-all"}
+    proc = subprocess.run([_wine(), str(host), "Z:" + str(tmp_path / "kernels.dll").replace("/", "\\"),
+                           "Z:" + str(tmp_path / "coefficients.bin").replace("/", "\\"), "0", "0.0137", "200",
+                           *native.SYMBOLS], capture_output=True, text=True, env=env, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    rows = [list(map(float, line.split())) for line in proc.stdout.splitlines()]
+    assert len(rows) == 200
+    scale = max(abs(z) for _, z, _ in rows)
+    for t, z, zdot in rows:
+        here = profile(t)  # this platform's kernels
+        assert abs(z - here[0]) <= 1e-12 * scale and abs(zdot - here[1]) <= 1e-12 * max(1.0, abs(here[1])), t

@@ -35,6 +35,8 @@ import ctypes
 import hashlib
 import json
 import os
+import re
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -117,8 +119,15 @@ def source_hash() -> str:
     return h.hexdigest()[:16]
 
 
-def library_name() -> str:
-    return f"libpneucosim_kernels-{source_hash()}{SUFFIX}"
+def library_name(target: str = "host") -> str:
+    """The library's file name for this platform, or for ``target = "win64"`` (cross-compiled)."""
+    return f"libpneucosim_kernels-{source_hash()}{'.dll' if target == 'win64' else SUFFIX}"
+
+
+#: the cross-compiler of the win64 kernels that the pythonfmu FMUs bundle beside this platform's (mingw-w64)
+MINGW = "x86_64-w64-mingw32-gcc"
+#: ``platform_tag()`` of a 64-bit Windows CPython: where its FMU looks for the bundled library
+WIN64_TAG = "win_amd64"
 
 
 def _inside_fmu() -> bool:
@@ -214,19 +223,37 @@ class _CacheLock:
             self.f = None
 
 
-def _compile_into(dest: Path) -> None:
-    """Compile ``kernels.c`` to a temporary file beside ``dest``, check its exports in a child process, then
-    move it and its record into place (``KernelError`` with the compiler's message if that fails)."""
-    cc = os.environ.get("CC") or "cc"
-    fd, tmp = tempfile.mkstemp(prefix=".kernels-", suffix=SUFFIX, dir=dest.parent)
-    os.close(fd)
+def _dll_exports(path: str) -> set[str]:
+    """The names a PE DLL exports, read by mingw-w64's objdump (a DLL cannot be loaded here to look)."""
+    objdump = shutil.which(MINGW.replace("-gcc", "-objdump")) or "objdump"
+    done = subprocess.run([objdump, "-p", path], capture_output=True, text=True, timeout=60)
+    table = done.stdout.split("[Ordinal/Name Pointer] Table", 1)[-1] if done.returncode == 0 else ""
+    return set(re.findall(r"^\s*\[\s*\d+\]\s+(\w+)\s*$", table, re.M))
+
+
+def _compile_into(dest: Path, target: str = "host") -> None:
+    """Compile ``kernels.c`` to a temporary file beside ``dest``, check its exports (in a child process, or
+    in the DLL's export table for win64), then move it and its record into place (``KernelError`` with the
+    compiler's message if that fails)."""
+    win64 = target == "win64"
+    cc = (shutil.which(MINGW) or MINGW) if win64 else os.environ.get("CC") or "cc"
+    # the same sources give the same DLL bytes: no time stamp, a fixed image base, no debug sections, and
+    # the final file name (the DLL's export table names it), in a temporary folder
+    reproducible = ["-s", "-Wl,--no-insert-timestamp", "-Wl,--image-base=0x180000000"]
+    flags = [*(f for f in CFLAGS if f != "-fPIC"), *reproducible] if win64 else [*CFLAGS]
+    folder = tempfile.mkdtemp(prefix=".kernels-", dir=dest.parent)
+    tmp = os.path.join(folder, dest.name)
     try:
         done = subprocess.run(
-            [cc, *CFLAGS, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True, timeout=120
+            [cc, *flags, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True, timeout=120
         )
         if done.returncode != 0:
             raise KernelError(f"{cc} failed on {SOURCE}: {done.stderr.strip()[:2000]}")
-        if sys.executable:
+        if win64:
+            missing = sorted(set(SYMBOLS) - _dll_exports(tmp))
+            if missing:
+                raise KernelError(f"{cc} compiled {SOURCE} into a DLL that lacks {', '.join(missing)}")
+        elif sys.executable:
             check = subprocess.run(
                 [sys.executable, "-c", _CHECK_SYMBOLS, tmp, *SYMBOLS],
                 capture_output=True,
@@ -253,8 +280,7 @@ def _compile_into(dest: Path) -> None:
     except (OSError, subprocess.SubprocessError) as exc:
         raise KernelError(f"cannot compile {SOURCE} with {cc!r}: {exc}") from exc
     finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _discard(lib: Path) -> None:
@@ -266,12 +292,13 @@ def _discard(lib: Path) -> None:
             pass
 
 
-def compile_library(dest_dir: Path) -> Path:
+def compile_library(dest_dir: Path, target: str = "host") -> Path:
     """A verified library in ``dest_dir``: the one there if it matches its record, else compiled now (and a
     bad one replaced, with a warning on stderr). Safe for concurrent processes; ``KernelError`` with the
-    reason where no verified library can be had (a bad one is then removed)."""
+    reason where no verified library can be had (a bad one is then removed). ``target = "win64"``: the
+    Windows DLL, cross-compiled with mingw-w64."""
     dest_dir = Path(dest_dir)
-    dest = dest_dir / library_name()
+    dest = dest_dir / library_name(target)
     try:
         verify(dest)
         return dest
@@ -290,7 +317,7 @@ def compile_library(dest_dir: Path) -> Path:
             except KernelError as exc:
                 bad = str(exc)
         try:
-            _compile_into(dest)
+            _compile_into(dest, target)
         except KernelError as exc:
             if bad is None:
                 raise
@@ -377,6 +404,16 @@ def bundle_files() -> dict[str, bytes]:
     (verified as read, loaded once, so a library that changes meanwhile is not taken). ``KernelError`` if
     no verified library can be had."""
     _, path = load_verified()
+    data, record = verify(path)
+    return {path.name: data, record_path(path).name: record}
+
+
+def bundle_files_win64() -> dict[str, bytes]:
+    """The win64 DLL and its record, file name -> bytes, cross-compiled into the cache (``KernelError``
+    where mingw-w64 is missing or fails). A 64-bit Windows CPython finds them under ``WIN64_TAG``."""
+    if shutil.which(MINGW) is None:
+        raise KernelError(f"{MINGW} is not on PATH (Debian: apt-get install gcc-mingw-w64-x86-64)")
+    path = compile_library(_cache_dir().parent / WIN64_TAG, "win64")
     data, record = verify(path)
     return {path.name: data, record_path(path).name: record}
 
