@@ -181,6 +181,65 @@ def _wk_routes(result) -> Metrics:
     )
 
 
+def _defaults():
+    """The FMUs' default parameters, the dataclasses they are built from: ``defaults().controller.g3_nominal``."""
+    from pneucosim.controller.params import ControllerGains
+    from pneucosim.fmus.plant import PlantParams
+    from pneucosim.fmus.valve import ValveParams
+
+    return Metrics(plant=PlantParams(), valve=ValveParams(), controller=ControllerGains())
+
+
+def _linear_modes():
+    """Eigenvalues [1/s] of the plant linearised at the nominal equilibrium (controller/lqr.py's model)."""
+    import numpy as np
+
+    from pneucosim.controller import lqr
+    from pneucosim.controller.params import ControllerGains
+
+    return np.linalg.eigvals(lqr.linearised(ControllerGains())[0])
+
+
+def _lqr_gains(**weights):
+    """The LQR's gains (controller parameters ``lqr_k1..6``) for Bryson's-rule scales other than the shipped."""
+    from pneucosim.controller import lqr
+
+    return {f"lqr_k{i}": k for i, k in enumerate(lqr.design(weights={**lqr.WEIGHTS, **weights}), 1)}
+
+
+def _chatter_hz(result, signal="valve.u_applied", after=2.0):
+    """How often ``signal`` of a ``Result`` swings through zero and back after ``after`` [Hz]."""
+    import numpy as np
+
+    t = result.signals["time"]
+    s = np.sign(result.signals[signal][t > after])
+    return np.count_nonzero(np.diff(s)) / 2.0 / (t[-1] - after)
+
+
+def _start():
+    """The paper scenario's start, from the plant's and valve's defaults: the force the bellow lacks at t = 0 [N]
+    (``deficit``), the body's acceleration then [m/s²] (``acceleration``), the valve's flow at the command
+    ``u_L`` [kg/s] (``flow``) and the time it takes that flow to make up the deficit [s] (``fill_time``),
+    filling adiabatically at the initial bellow height."""
+    from pneucosim.fmus import plant, valve
+
+    p, v = plant.PlantParams(), valve.ValveParams()
+    x = plant.initial_state(p)
+    out = dict(zip(plant.OUTPUTS, plant.outputs(0.0, x, [0.0, 0.0, 0.0], p)))
+    deficit = -plant.sprung_mass(0.0, p) * out["zddot_s"]
+    flow = valve.mass_flow(valve.applied_voltage(v.u_L, v), x[4], v)
+    rate = p.kappa * p.R * p.T * flow / (p.A_as * out["L"])
+    return Metrics(deficit=deficit, acceleration=out["zddot_s"], flow=flow, fill_time=deficit / p.A_as / rate)
+
+
+def _vs_ref(name, **changes):
+    """Co-simulation against the reference [%], RMS body acceleration, positive where the co-simulation is
+    higher: ``parameters`` go to both, the master's changes (step, extrapolation) to the co-simulation only."""
+    both = {k: v for k, v in changes.items() if k == "parameters"}
+    co = _result("co", name, _key(changes)).metrics["rms_acceleration"]
+    return 100.0 * (co / _result("ref", name, _key(both)).metrics["rms_acceleration"] - 1.0)
+
+
 NAMESPACE = {
     "co": lambda name, **ch: Metrics(_result("co", name, _key(ch)).metrics),
     "ref": lambda name, **ch: Metrics(_result("ref", name, _key(ch)).metrics),
@@ -190,6 +249,12 @@ NAMESPACE = {
     "recorded": lambda name: _json(ROOT / "benchmarks" / "recorded" / f"{name}.json"),
     "data": lambda path: _json(ROOT / path),
     "scenario": lambda name, **ch: _scenario(name, _key(ch)),
+    "defaults": _defaults,
+    "linear_modes": _linear_modes,
+    "lqr_gains": _lqr_gains,
+    "chatter_hz": _chatter_hz,
+    "start": _start,
+    "vs_ref": _vs_ref,
     "abs": abs,
     "max": max,
     "min": min,
