@@ -124,7 +124,7 @@ def _on_dask(sub) -> None:
     p.add_argument("spec", help="a scenario (with --params) or a tuning file (TOML)")
     p.add_argument("--params", help="comma-separated controller parameters to tune (default bounds)")
     p.add_argument("--budget", type=int, help="evaluations, about (default 200, or the file's)")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=int, help="the optimiser's seed (default 1, or the file's)")
     p.add_argument(
         "--min-adaptation",
         type=float,

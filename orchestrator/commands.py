@@ -192,8 +192,15 @@ def cmd_compare(args) -> int:
 
 def cmd_check(args) -> int:
     from .engine import scenario
-    from .studies import cosim
+    from .studies import cosim, tune
 
+    if tune.is_tuning_file(args.scenario):  # [[param]] tables: a tuning file, checked as `tune` checks it
+        t = tune.load(args.scenario)
+        print(
+            f"{args.scenario}: ok (tuning of {', '.join(p.name for p in t.params)} on {t.base.name}, about "
+            f"{t.budget} evaluations)"
+        )
+        return 0
     if scenario.is_sweep_file(args.scenario):
         from .studies import sweep as sw
 
@@ -201,8 +208,7 @@ def cmd_check(args) -> int:
         sw.check_axes(sweep)
         print(f"{args.scenario}: ok (sweep of {len(sweep.cases())} cases over {len(sweep.axes)} axes)")
         return 0
-    sc = scenario.load(args.scenario)
-    system, mds, params = cosim.load_system(sc)
+    sc, system, mds, params = cosim.check_scenario(args.scenario)
     print(
         f"{args.scenario}: ok ({len(system.components)} components, {len(system.connections)} connections, "
         f"{sc.n_steps} steps of {sc.step:g} s, {sc.algorithm})"

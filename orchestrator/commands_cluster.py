@@ -67,20 +67,19 @@ def cmd_tune(args) -> int:
         raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
     if args.scheduler is not None:
         _check_scheduler(args.scheduler)
-    from .engine import scenario
-
-    if scenario.is_sweep_file(args.spec):  # names a base scenario: a tuning file
+    overrides = {"budget": args.budget, "seed": args.seed, "min_adaptation": args.min_adaptation}
+    if tune.is_tuning_file(args.spec) or _names_a_base(args.spec):  # a tuning file
         if args.params:
             raise ScenarioError("--params", [f"{args.spec}: a tuning file names its parameters itself"])
-        t = tune.load(args.spec)
-        if args.budget is not None:
-            t = tune.Tuning(**{**vars(t), "budget": args.budget})
+        t = tune.load(args.spec, overrides)  # the options given override the file's settings
     elif args.params:
         t = tune.from_command_line(
-            args.spec, args.params, 200 if args.budget is None else args.budget, args.seed
+            args.spec,
+            args.params,
+            200 if args.budget is None else args.budget,
+            1 if args.seed is None else args.seed,
+            args.min_adaptation,
         )
-        if args.min_adaptation is not None:
-            t = tune.Tuning(**{**vars(t), "min_adaptation": args.min_adaptation})
     else:
         raise ScenarioError("--params", ["a scenario needs --params NAME[,NAME...] (or give a tuning file)"])
     out = Path(args.out)
@@ -112,6 +111,12 @@ def cmd_tune(args) -> int:
             )
     except SchedulerLost as exc:
         return _scheduler_lost(exc, "tuning", out / tune_search.LOG, "evaluations")
+    except tune_search.TuningFailed as exc:  # metadata.json says failed, with this reason
+        print(
+            f"pneucosim: the tuning failed: {exc} (evaluations kept in {out / tune_search.LOG})",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
     best = ", ".join(f"{k} = {v:.6g}" for k, v in summary["best"].items())
     print(f"best: {best}; robust score {summary['score']:.4g}")
     for label, r in (summary["runs"] or {}).items():
@@ -119,6 +124,12 @@ def cmd_tune(args) -> int:
               f"guard {100 * r['guard_fraction']:.1f} %")  # fmt: skip
     print(f"wrote {out / 'tuned.toml'}, {out / 'tuning.json'}, {out / 'convergence.png'}")
     return 0
+
+
+def _names_a_base(path) -> bool:
+    from .engine import scenario
+
+    return scenario.is_sweep_file(path)
 
 
 def _scheduler_lost(exc: SchedulerLost, what: str, log: Path, items: str) -> int:

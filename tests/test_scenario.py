@@ -93,3 +93,124 @@ def test_a_step_the_nanosecond_clock_cannot_count_or_an_interval_beyond_the_run_
     base = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
     with pytest.raises(ScenarioError, match=re.escape(said)):
         base.with_changes(**changes)
+
+
+# ---- every problem at once: the file's own and its names against the FMUs (#24) ---------------------------
+SSD = ROOT / "scenarios" / "paper-loop.ssd"
+
+
+def _scenario(tmp_path: Path, body: str) -> Path:
+    path = tmp_path / "s.toml"
+    path.write_text(f'system = "{SSD}"\n{body}')
+    return path
+
+
+def test_check_lists_the_file_s_problems_and_its_names_against_the_fmus_together(tmp_path, capsys):
+    """``check`` once listed only the file's own problems (a bad step): the parameters, recorded outputs,
+    rates and extrapolated inputs it names wrong came out one fix later."""
+    from pneucosim.orchestrator.cli import main
+
+    path = _scenario(
+        tmp_path,
+        '[master]\nstep = 0\nalgorithm = "nope"\nrates = { nosuch = 2 }\nextrapolate = { "plant.nosuch" = "zoh" }\n'
+        '[output]\nvariables = ["plant.nosuch", "plant.z_s"]\n'
+        '[regress]\nthresholds = { "plant.nothing" = 1.0 }\n'
+        '[parameters.controller]\nnosuch = 1\nk1 = "abc"\n[parameters.nocomp]\nx = 1\n',
+    )
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    for said in (
+        "master.step = 0: must be > 0",
+        "master.algorithm = 'nope': must be one of",
+        "parameters.nocomp: no component 'nocomp'",
+        "parameters.controller.nosuch: AdaptiveFuzzyController has no parameter 'nosuch'",
+        "parameters.controller.k1 = 'abc': must be float",
+        "output.variables: 'plant.nosuch' is not a Real output of plant",
+        "master.rates.nosuch: no component 'nosuch'",
+        "master.extrapolate.plant.nosuch: not a connected input",
+        "regress.thresholds.plant.nothing: not a Real output of a component",
+    ):
+        assert said in err, (said, err)
+    assert f"{path}: 9 problem(s)" in err, err
+
+
+def test_a_threshold_on_no_output_is_refused(tmp_path):
+    from pneucosim.orchestrator.studies import cosim
+
+    path = _scenario(tmp_path, '[regress]\nthresholds = { "plant.z_s" = 1e-3, "plant.zs" = 1e-3 }\n')
+    with pytest.raises(ScenarioError, match=r"regress.thresholds.plant.zs: not a Real output") as info:
+        cosim.check_scenario(path)
+    assert len(info.value.problems) == 1
+
+
+@pytest.mark.integration
+def test_the_tool_s_own_exported_ssp_runs_as_a_scenario_s_system_with_the_same_results(tmp_path):
+    """An exported .ssp named as ``system`` once failed: its components' sources (``resources/X.fmu``) were
+    looked for beside the archive, not in it."""
+    from pneucosim.orchestrator.cli import main
+
+    ssp = tmp_path / "p.ssp"
+    assert main(["export-ssp", str(PAPER), "--out", str(ssp)]) == 0
+    text = PAPER.read_text().replace("stop_time = 10.0", "stop_time = 0.05")
+    plain, packed = tmp_path / "plain.toml", tmp_path / "packed.toml"
+    plain.write_text(text.replace('system = "paper-loop.ssd"', f'system = "{SSD}"'))
+    packed.write_text(text.replace('system = "paper-loop.ssd"', f'system = "{ssp}"'))
+    assert main(["check", str(packed)]) == 0
+    for name in ("plain", "packed"):
+        assert main(["run", str(tmp_path / f"{name}.toml"), "--out", str(tmp_path / name), "--quiet"]) == 0
+    assert (tmp_path / "plain" / "results.csv").read_bytes() == (
+        tmp_path / "packed" / "results.csv"
+    ).read_bytes()
+
+
+# ---- sweep files: a bounded number of cases, listed with safe points (#24) ---------------------------------
+def _sweep(tmp_path: Path, mode: str, samples, grid: int = 2) -> Path:
+    path = tmp_path / "sw.toml"
+    path.write_text(
+        f'base = "{PAPER}"\nmode = "{mode}"\nsamples = {samples}\n'
+        '[[axis]]\nname = "m"\nparameter = "plant.m_s0"\ndistribution = {kind = "uniform", low = 450.0, high = 650.0}\n'
+        f'[[axis]]\nname = "k"\nparameter = "controller.k1"\nrange = {{start = 1.0, stop = 2.0, num = {grid}}}\n'
+    )
+    return path
+
+
+@pytest.mark.parametrize(
+    "mode, samples, grid, said",
+    [
+        ("monte-carlo", 10**10, 2, "samples = 10000000000: must be an integer in [1, 100000]"),
+        (
+            "both",
+            60_000,
+            2,
+            "the sweep makes 120000 cases (grid points x samples): at most 100000 are allowed",
+        ),
+        ("grid", 1, 10**9, "num = integer in [1, 100000]"),
+    ],
+)
+def test_a_sweep_of_too_many_cases_is_refused_at_once(tmp_path, mode, samples, grid, said):
+    from pneucosim.orchestrator.studies import sweep_file
+
+    with pytest.raises(ScenarioError) as info:
+        sweep_file.load(_sweep(tmp_path, mode, samples, grid))
+    assert any(said in p for p in info.value.problems), info.value.problems
+    assert len(sweep_file.load(_sweep(tmp_path, "monte-carlo", 60_000)).cases()) == 60_000  # grid: ignored
+
+
+def test_one_sigterm_stops_check_of_a_sweep_of_many_samples(tmp_path):
+    """``check`` of a Monte Carlo file with a huge ``samples`` once ignored a single SIGTERM or Ctrl-C."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = _sweep(tmp_path, "monte-carlo", 100_000)
+    proc = subprocess.Popen(
+        [str(Path(sys.executable).parent / "pneucosim"), "check", str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(2.0)  # imported, and listing the cases (about 5 s in all)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=20)
+    assert proc.returncode == 143 and "interrupted by SIGTERM" in err, (proc.returncode, err)

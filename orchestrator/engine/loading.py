@@ -62,6 +62,13 @@ def _references(scenario: Scenario, system, mds: dict, problems: list) -> None:
         if v is None or v.causality != "output" or v.type != "Real":
             allowed = ", ".join(x.name for x in mds[comp].modelVariables if x.causality == "output")
             problems.append(f"output.variables: {var!r} is not a Real output of {comp} (outputs: {allowed})")
+    for var in scenario.thresholds:
+        comp, _, name = var.partition(".")
+        v = next((x for x in mds[comp].modelVariables if x.name == name), None) if comp in mds else None
+        if v is None or v.causality != "output" or v.type != "Real":
+            problems.append(
+                f"regress.thresholds.{var}: not a Real output of a component (components: {', '.join(names)})"
+            )
 
 
 def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = True):
@@ -87,9 +94,41 @@ def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = T
         )
     if problems:
         raise ScenarioError(system.path, problems)
-    check_against_fmus(system, mds)
+    try:
+        check_against_fmus(system, mds)
+        system_problems = []
+    except ScenarioError as exc:  # listed with the scenario's own below, not instead of them
+        system_problems = exc.problems
     params = _parameters(scenario, system, mds, domain, problems)
     _references(scenario, system, mds, problems)
+    if system_problems and not problems:
+        raise ScenarioError(system.path, system_problems)
     if problems:
-        raise ScenarioError(scenario.path, problems)
+        raise ScenarioError(
+            scenario.path, [f"system {system.path.name}: {p}" for p in system_problems] + problems
+        )
     return system, mds, params
+
+
+def check_scenario(path, *, domain: Domain = GENERIC, build: bool = True):
+    """``scenario.load`` and ``load_system`` in one, listing every problem at once: a scenario file with
+    problems of its own is checked against its system's FMUs too (what of it is valid), so that ``check``
+    does not list the file's problems first and the names it gets wrong only once those are fixed."""
+    from . import scenario as scenario_file
+
+    try:
+        sc = scenario_file.load(path)
+    except ScenarioError as exc:
+        partial = getattr(exc, "partial", None)
+        if partial is None or not partial.system.is_file():
+            raise
+        try:
+            load_system(partial, domain=domain, build=build)
+        except ScenarioError as more:
+            prefix = "" if more.path == exc.path else f"system {partial.system.name}: "
+            extra = [f"{prefix}{p}" for p in more.problems if p not in exc.problems]
+            raise ScenarioError(exc.path, exc.problems + extra) from None
+        except Exception:  # the file's own problems are the message; the rest waits for them
+            pass
+        raise
+    return (sc, *load_system(sc, domain=domain, build=build))

@@ -5,6 +5,7 @@ algorithm's compatibility rules)."""
 from __future__ import annotations
 
 import math
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 from .errors import ScenarioError
@@ -195,5 +196,38 @@ def from_dict(data: dict, path: Path) -> Scenario:
     except ScenarioError as exc:
         problems += exc.problems
     if problems:
-        raise ScenarioError(path, problems)
+        error = ScenarioError(path, problems)
+        error.partial = _partial(path, identity, kw)
+        raise error
+    return sc
+
+
+def _partial(path: Path, identity: dict, kw: dict) -> Scenario:
+    """What is valid of a scenario with problems, as an unchecked ``Scenario``: enough to check its names
+    against the system's FMUs too (``loading.check_scenario``), so that every problem is listed at once.
+    Never run: it skips ``Scenario``'s own validation."""
+    kw = dict(kw)
+    kw["parameters"] = {
+        comp: {
+            k: v
+            for k, v in values.items()
+            if not (
+                isinstance(v, (dict, list)) or v is None or (isinstance(v, float) and not math.isfinite(v))
+            )
+        }
+        for comp, values in kw.get("parameters", {}).items()
+    }
+    kw["extrapolate"] = {
+        k: v for k, v in kw.get("extrapolate", {}).items() if isinstance(k, str) and k.count(".") == 1
+    }
+    values = {**identity, **kw, "path": path}
+    sc = object.__new__(Scenario)
+    for f in fields(Scenario):
+        if f.name in values:
+            v = values[f.name]
+        elif f.default is not MISSING:
+            v = f.default
+        else:
+            v = f.default_factory()
+        object.__setattr__(sc, f.name, v)
     return sc

@@ -79,6 +79,55 @@ def _resolve(ssd_path: Path, source: str) -> Path:
     return (ssd_path.parent / unquote(source)).resolve()
 
 
+def ssd_text(path) -> str:
+    """The ``SystemStructure.ssd`` of a plain ``.ssd`` file or of an ``.ssp`` archive, as text."""
+    data = Path(path).read_bytes()
+    if zipfile.is_zipfile(io.BytesIO(data)):
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            data = zf.read("SystemStructure.ssd")
+    return data.decode("utf-8")
+
+
+def _extracted(path: Path, data: bytes) -> Path:
+    """The folder an ``.ssp`` archive's files (its FMUs under ``resources/``) are extracted to, once per
+    content: its components' sources resolve there, as they do inside the archive. Written under a temporary
+    name and renamed, so that a reader never sees half of it; no entry may leave the folder or be a link."""
+    import hashlib
+    import shutil
+    import tempfile
+    from pathlib import PurePosixPath
+
+    folder = Path(tempfile.gettempdir()) / f"pneucosim-ssp-{hashlib.sha256(data).hexdigest()[:16]}"
+    if folder.is_dir():
+        return folder
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as zf:
+            for info in zf.infolist():
+                name = info.filename.replace("\\", "/")
+                parts = PurePosixPath(name).parts
+                if name.startswith("/") or ".." in parts or (parts and ":" in parts[0]):
+                    raise ScenarioError(
+                        path, [f"archive entry {info.filename!r} escapes the archive; refused"]
+                    )
+                if (info.external_attr >> 16) & 0o170000 == 0o120000:
+                    raise ScenarioError(
+                        path, [f"archive entry {info.filename!r} is a symbolic link; refused"]
+                    )
+                if info.is_dir() or not parts:
+                    continue
+                target = tmp.joinpath(*parts)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(zf.read(info))
+        tmp.rename(folder)
+    except OSError:  # another process extracted the same archive first
+        if not folder.is_dir():
+            raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return folder
+
+
 def _parse(path: Path):
     """``(file bytes, fmpy's schema-validated SSD)`` of a plain ``.ssd`` or an ``.ssp`` archive."""
     try:
@@ -123,6 +172,7 @@ def _bindings(element, problems: list) -> dict:
 
 
 def _components(path: Path, system, problems: list) -> list:
+    """``path``: the SSD's place, against which the components' sources resolve."""
     components = []
     for element in system.elements:
         if isinstance(element, System):
@@ -198,7 +248,9 @@ def read_system(path) -> SystemDescription:
     path = Path(path)
     data, ssd = _parse(path)
     problems = []
-    components = _components(path, ssd.system, problems)
+    # an archive's sources name its own entries (``resources/X.fmu``): they resolve in its extracted copy
+    where = _extracted(path, data) / "SystemStructure.ssd" if zipfile.is_zipfile(io.BytesIO(data)) else path
+    components = _components(where, ssd.system, problems)
     connections = _connections(ssd.system, [c.name for c in components], problems)
     if problems:
         raise ScenarioError(path, problems)

@@ -118,6 +118,14 @@ def load_system(scenario: Scenario, *, build: bool = True):
     return engine.load_system(scenario, domain=DOMAIN, build=build)
 
 
+def check_scenario(path, *, build: bool = True):
+    """``(scenario, system, model descriptions, parameters)`` of the scenario file at ``path``, every problem
+    of the file and against its FMUs listed at once (``engine.loading.check_scenario``)."""
+    from ..engine.loading import check_scenario as check
+
+    return check(path, domain=DOMAIN, build=build)
+
+
 def simulate(scenario: Scenario, **kwargs) -> RunResult:
     """``engine.simulate`` with pneucosim's domain (``out_dir``, ``stop``, ``progress``, ``build``, ``hook``)."""
     return engine.simulate(scenario, domain=DOMAIN, **kwargs)

@@ -4,7 +4,7 @@ A sweep file (TOML) names a base scenario, axes, and the metrics to collect::
 
     base = "iso8608-b-60kmh.toml"          # relative to this file
     mode = "grid"                          # "grid", "monte-carlo" or "both" (grid x samples)
-    samples = 20                           # Monte Carlo samples
+    samples = 20                           # Monte Carlo samples (at most 100 000 cases in all)
     seed = 1                               # seed of the Monte Carlo draws
     stop_time = 2.0                        # optional: override the base scenario's stop time [s]
     metrics = ["rms_acceleration", "max_abs_rsd"]

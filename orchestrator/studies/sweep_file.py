@@ -17,8 +17,12 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from ..engine.errors import ScenarioError
+from ..engine.runfolder import checkpoint
 
 MODES = ("grid", "monte-carlo", "both")
+#: the most cases a sweep file may make (grid points x samples): listing them takes a few seconds and about
+#: 100 MB; at seconds a case this is days of work. Larger studies are several sweep files.
+MAX_CASES = 100_000
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
 
 
@@ -62,7 +66,9 @@ class Sweep:
         else:
             rng = np.random.Generator(np.random.PCG64(self.seed))
             draws = []
-            for _ in range(self.samples):
+            for i in range(self.samples):
+                if i % 1000 == 0:
+                    checkpoint()  # a safe point: a signal stops a long listing (``check`` of many samples)
                 d = {}
                 for a in mc:
                     dist = a.distribution
@@ -78,6 +84,8 @@ class Sweep:
         cases = []
         for p in points:
             for d in draws:
+                if len(cases) % 1000 == 0:
+                    checkpoint()
                 values = {**p, **d}
                 key = json.dumps(values, sort_keys=True)
                 cases.append({"case": hashlib.sha256(key.encode()).hexdigest()[:12], "values": values})
@@ -117,9 +125,10 @@ def _top_level(data: dict, path: Path, problems: list) -> dict:
     if not isinstance(mode, str) or mode not in MODES:
         problems.append(f"mode = {mode!r}: must be one of {', '.join(MODES)}")
     samples, seed = data.get("samples", 10), data.get("seed", 0)
-    for key, v, lo in (("samples", samples, 1), ("seed", seed, 0)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            problems.append(f"{key} = {v!r}: must be an integer >= {lo}")
+    for key, v, lo, hi in (("samples", samples, 1, MAX_CASES), ("seed", seed, 0, None)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+            allowed = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            problems.append(f"{key} = {v!r}: must be an integer {allowed}")
     stop = data.get("stop_time")
     if stop is not None and (
         isinstance(stop, bool) or not isinstance(stop, (int, float)) or not math.isfinite(stop) or stop <= 0
@@ -165,11 +174,11 @@ def _grid_values(where: str, kind: str, a: dict, problems: list):
         and set(r) == {"start", "stop", "num"}
         and _finite_numbers(r, r)
         and isinstance(r["num"], int)
-        and r["num"] >= 1
+        and 1 <= r["num"] <= MAX_CASES
     )
     if not ok:
         problems.append(
-            f"{where}.range = {r!r}: must be {{start = number, stop = number, num = integer >= 1}}"
+            f"{where}.range = {r!r}: must be {{start = number, stop = number, num = integer in [1, {MAX_CASES}]}}"
         )
         return None
     return tuple(float(x) for x in np.linspace(r["start"], r["stop"], r["num"]))
@@ -245,6 +254,16 @@ def load(path) -> Sweep:
         problems.append(f"mode = {mode!r}: needs at least one axis with a distribution")
     if mode == "grid" and any(a.distribution for a in axes):
         problems.append('mode = \'grid\': an axis has a distribution; use mode = "monte-carlo" or "both"')
+    samples = top["samples"]
+    n = 1 if mode == "monte-carlo" else math.prod(len(a.values) for a in axes if a.values is not None)
+    if mode != "grid" and any(a.distribution for a in axes):  # the samples' own bound is checked above
+        n *= (
+            samples
+            if isinstance(samples, int) and not isinstance(samples, bool) and 1 <= samples <= MAX_CASES
+            else 1
+        )
+    if n > MAX_CASES:
+        problems.append(f"the sweep makes {n} cases (grid points x samples): at most {MAX_CASES} are allowed")
     if problems:
         raise ScenarioError(path, problems)
     stop = top["stop_time"]

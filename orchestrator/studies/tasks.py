@@ -17,6 +17,7 @@ from pathlib import Path
 def scenario_payload(path: Path) -> dict:
     """The scenario at ``path`` and its system, with the FMU files as bytes, self-contained for any worker."""
     from ..engine import scenario
+    from ..engine.system import ssd_text
     from . import cosim
 
     path = Path(path)
@@ -26,7 +27,7 @@ def scenario_payload(path: Path) -> dict:
     return {
         "scenario_text": path.read_text(),
         "scenario_name": base.name,
-        "ssd_text": system.path.read_text(),
+        "ssd_text": ssd_text(system.path),  # a plain .ssd's text, or an .ssp archive's SystemStructure.ssd
         "fmus": fmus,
         "sources": {c.name: c.source_text for c in system.components},
     }

@@ -32,7 +32,7 @@ import functools
 import math
 import operator
 import time
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 
 try:
@@ -61,12 +61,18 @@ BOUNDS = {
 }
 
 
+def _key(toml: str, default=MISSING):
+    """A field read from the tuning file's key ``toml``: the file's allowed keys are derived from these, so
+    the parser and the dataclass cannot drift apart."""
+    return field(default=default, metadata={"toml": toml})
+
+
 @dataclass(frozen=True)
 class Param:
-    name: str
-    low: float
-    high: float
-    log: bool
+    name: str = _key("name")
+    low: float = _key("low")
+    high: float = _key("high")
+    log: bool = _key("log")
 
     def value(self, u: float) -> float:
         """The parameter at ``u`` in [0, 1] of its range."""
@@ -77,25 +83,26 @@ class Param:
 
 @dataclass(frozen=True)
 class Tuning:
-    base: Path
-    params: tuple
-    budget: int = 200
-    seed: int = 1
+    base: Path = _key("base")
+    params: tuple = _key("param")
+    budget: int = _key("budget", 200)
+    seed: int = _key("seed", 1)
     component: str = "controller"
-    finer: int = 4  #: the second co-simulation's step is the scenario's divided by this
-    reference: bool = True
+    finer: int = _key("finer", 4)  #: the second co-simulation's step is the scenario's divided by this
+    reference: bool = _key("reference", True)
     max_rtf: float = 1.0
     max_abs_rsd: float = 1.0
     settle: float = 0.5  #: [s] RSD counts from here
-    max_guard_fraction: float = 0.05
-    max_spread: float = 0.03  #: largest relative spread of the runs' RMS acceleration before a penalty
+    max_guard_fraction: float = _key("max_guard_fraction", 0.05)
+    #: largest relative spread of the runs' RMS acceleration before a penalty
+    max_spread: float = _key("max_spread", 0.03)
     #: the theta_G adaptation must move |theta_G| by at least this fraction of its start in every run: a
     #: tuning may not win by freezing the adaptation (0 turns the constraint off)
-    min_adaptation: float = 0.05
+    min_adaptation: float = _key("min_adaptation", 0.05)
     #: a candidate whose reference needs more DOP853 steps fails (a chattering loop can take 10^8): a limit
     #: of work, not of time, so that a tuning proposes the same candidates on every machine; the shipped
     #: scenarios need at most about 30 000
-    max_reference_steps: int = 250_000
+    max_reference_steps: int = _key("max_reference_steps", 250_000)
     path: Path | None = field(default=None, compare=False)
 
     def population(self) -> int:
@@ -103,64 +110,210 @@ class Tuning:
         return max(4, min(8 * len(self.params), self.budget // 2))
 
 
-def _param(name: str, spec: dict | None, where: str) -> Param:
-    spec = dict(spec or {})
-    if name not in BOUNDS and not {"low", "high"} <= set(spec):
-        raise ScenarioError(where, [f"{name!r}: no default bounds; give low and high (tunable by default: "
-                                    f"{', '.join(sorted(BOUNDS))})"])  # fmt: skip
-    low, high, log = BOUNDS.get(name, (None, None, False))
-    low, high, log = float(spec.get("low", low)), float(spec.get("high", high)), bool(spec.get("log", log))
-    if not (math.isfinite(low) and math.isfinite(high) and low < high) or (log and low <= 0):
-        raise ScenarioError(where, [f"{name}: bounds [{low!r}, {high!r}]{' (log)' if log else ''} are empty"])
+def _file_keys(cls) -> set:
+    return {f.metadata["toml"] for f in fields(cls) if "toml" in f.metadata}
+
+
+#: the tuning file's keys, top level and in each ``[[param]]`` (from the dataclasses)
+TOP_KEYS, PARAM_KEYS = _file_keys(Tuning), _file_keys(Param)
+#: the rules of the settings, file key -> (kind, least, greatest); the command line's --budget, --seed and
+#: --min-adaptation obey the same
+RULES = {
+    "budget": ("integer", 4, 1_000_000),
+    "seed": ("integer", 0, 2**32 - 1),  # the optimiser's generator takes 32 bits: no silent folding
+    "finer": ("integer", 2, 1000),
+    "reference": ("boolean", None, None),
+    "max_spread": ("number", 0.0, None),
+    "max_guard_fraction": ("number", 0.0, 1.0),
+    "min_adaptation": ("number", 0.0, None),
+    "max_reference_steps": ("integer", 1000, 10**9),
+}
+
+
+def _rule_problem(label: str, value, key: str) -> str | None:
+    """Why ``value`` breaks the rule of setting ``key`` (named ``label`` in the message), or None."""
+    kind, lo, hi = RULES[key]
+    if kind == "boolean":
+        return None if isinstance(value, bool) else f"{label} = {value!r}: must be true or false"
+    if kind == "integer":
+        if isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi:
+            return None
+        return f"{label} = {value!r}: must be an integer in [{lo}, {hi}]"
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if number and math.isfinite(value) and lo <= value and (hi is None or value <= hi):
+        return None
+    allowed = f">= {lo:g}" if hi is None else f"in [{lo:g}, {hi:g}]"
+    return f"{label} = {value!r}: must be a finite number {allowed}"
+
+
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _param(where: str, spec: dict, names: set, problems: list) -> Param | None:
+    """One parameter to tune (``spec``: its file table, or ``{"name": ...}`` from --params), or None (a
+    problem said why)."""
+    for k in spec:
+        if k not in PARAM_KEYS:
+            problems.append(f"{where}.{k}: unknown key (allowed: {', '.join(sorted(PARAM_KEYS))})")
+    name = spec.get("name")
+    if not isinstance(name, str) or not name.strip():
+        problems.append(f"{where}.name = {name!r}: must be a parameter name (a non-empty string)")
+        return None
+    if name in names:
+        problems.append(f"{where}.name = {name!r}: {name!r} is tuned twice (each parameter once)")
+        return None
+    names.add(name)
+    default = BOUNDS.get(name)
+    if default is None and not {"low", "high"} <= set(spec):
+        problems.append(
+            f"{where}: {name!r}: no default bounds; give low and high (tunable by default: "
+            f"{', '.join(sorted(BOUNDS))}{'; a tuning file gives others their bounds' if where[0] == '-' else ''})"
+        )
+        return None
+    low, high, log = default or (None, None, False)
+    ok = True
+    for k in ("low", "high"):
+        if k in spec and not _finite(spec[k]):
+            problems.append(f"{where}.{k} = {spec[k]!r}: must be a finite number")
+            ok = False
+    if "log" in spec and not isinstance(spec["log"], bool):
+        problems.append(f"{where}.log = {spec['log']!r}: must be true or false")
+        ok = False
+    if not ok:
+        return None
+    low, high, log = float(spec.get("low", low)), float(spec.get("high", high)), spec.get("log", log)
+    if not low < high or (log and low <= 0):
+        problems.append(
+            f"{where}: {name}: bounds [{low!r}, {high!r}]{' (log)' if log else ''} are empty (need low < high, "
+            "and low > 0 on a log scale)"
+        )
+        return None
     return Param(name, low, high, log)
 
 
-def from_command_line(scenario: str, params: str, budget: int, seed: int) -> Tuning:
+def from_command_line(
+    scenario: str, params: str, budget: int, seed: int, min_adaptation: float | None = None
+) -> Tuning:
+    """The tuning of ``pneucosim tune SCENARIO --params ...``: every argument checked, every problem listed."""
+    problems = []
     names = [n.strip() for n in params.split(",") if n.strip()]
     if not names or len(set(names)) != len(names):
-        raise ScenarioError("--params", [f"{params!r}: a comma-separated list of distinct parameter names"])
-    return _checked(Tuning(Path(scenario), tuple(_param(n, None, "--params") for n in names), budget, seed))
+        problems.append(f"--params {params!r}: a comma-separated list of distinct parameter names")
+        names = list(dict.fromkeys(names))
+    seen: set = set()
+    prms = [_param(f"--params {n}", {"name": n}, seen, problems) for n in names]
+    settings = {"budget": budget, "seed": seed}
+    if min_adaptation is not None:
+        settings["min_adaptation"] = min_adaptation
+    problems += _settings_problems(settings, _option)
+    # the base scenario's checks too, with what is valid of the rest: every problem at once
+    t = Tuning(Path(scenario), tuple(p for p in prms if p is not None), **_valid(settings))
+    try:
+        problems += _against_base(t, lambda i, name: f"--params {name}", base_problems=False)
+    except ScenarioError as exc:  # the scenario's own problems, and the options' beside them
+        raise ScenarioError(exc.path, exc.problems + problems) from None
+    if problems:
+        raise ScenarioError("pneucosim tune", problems)
+    return t
 
 
-def load(path) -> Tuning:
-    """A tuning spec file (TOML)."""
+def _option(key: str) -> str:
+    return f"--{key.replace('_', '-')}"
+
+
+def _valid(settings: dict) -> dict:
+    return {k: v for k, v in settings.items() if _rule_problem(k, v, k) is None}
+
+
+def _settings_problems(settings: dict, label) -> list[str]:
+    return [p for k, v in settings.items() if (p := _rule_problem(label(k), v, k)) is not None]
+
+
+def is_tuning_file(path) -> bool:
+    """True if ``path`` reads as a tuning file: it has ``[[param]]`` tables and is neither a scenario (no
+    ``system``) nor a sweep (no ``[[axis]]``)."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+    return "param" in data and "system" not in data and "axis" not in data
+
+
+def load(path, overrides: dict | None = None) -> Tuning:
+    """A tuning file (TOML), validated like a scenario or sweep file: every problem listed in one
+    ``ScenarioError``. ``overrides``: settings given on the command line (``budget``, ``seed``,
+    ``min_adaptation``), checked by the same rules and named as their options."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ScenarioError(path, [str(exc)]) from exc
-    allowed = {"base", "budget", "seed", "param", "finer", "reference", "max_spread", "max_guard_fraction"}
-    allowed |= {"min_adaptation", "max_reference_steps"}
-    unknown = sorted(set(data) - allowed)
-    if unknown or "base" not in data or not data.get("param"):
-        raise ScenarioError(path, [f"keys {unknown} unknown (allowed: {sorted(allowed)})"] if unknown else
-                            ["needs base = \"scenario.toml\" and at least one [[param]] with a name"])  # fmt: skip
-    params = tuple(_param(p.get("name", ""), p, str(path)) for p in data["param"])
-    kw = {k: data[k] for k in sorted(allowed - {"base", "param"}) if k in data}
-    return _checked(Tuning((path.parent / data["base"]).resolve(), params, path=path, **kw))
+    except OSError as exc:
+        raise ScenarioError(path, [f"cannot read the tuning file: {exc.strerror or exc}"]) from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
+    problems = [
+        f"{k}: unknown key (allowed: {', '.join(sorted(TOP_KEYS))})" for k in data if k not in TOP_KEYS
+    ]
+    base, base_path = data.get("base"), None
+    if not isinstance(base, str) or not base:
+        problems.append(f"base = {base!r}: must name the base scenario file (relative to {path.parent})")
+    else:
+        base_path = (path.parent / base).resolve()
+        if not base_path.is_file():
+            problems.append(f"base = {base!r}: no such file {base_path}")
+            base_path = None
+    raw = data.get("param")
+    if not isinstance(raw, list) or not raw or not all(isinstance(p, dict) for p in raw):
+        problems.append(
+            f"param{'' if raw is None else f' = {raw!r}'}: needs at least one [[param]] table with a name (and low, high, log)"
+        )
+        raw = [p for p in raw if isinstance(p, dict)] if isinstance(raw, list) else []
+    names: set = set()
+    prms = [_param(f"param[{i}]", p, names, problems) for i, p in enumerate(raw)]
+    settings = {k: data[k] for k in RULES if k in data}
+    problems += _settings_problems(settings, lambda k: k)
+    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
+    problems += _settings_problems(overrides, _option)
+    if base_path is not None:  # checked against the base with what is valid of the rest
+        good = [(i, p) for i, p in enumerate(prms) if p is not None]
+        t = Tuning(base_path, tuple(p for _, p in good), path=path, **_valid({**settings, **overrides}))
+        problems += _against_base(t, lambda i, name: f"param[{good[i][0]}]")
+    if problems:
+        raise ScenarioError(path, problems)
+    return t
 
 
-def _checked(t: Tuning) -> Tuning:
+def _against_base(t: Tuning, where, *, base_problems: bool = True) -> list[str]:
+    """The tuning's problems that need its base scenario: the base itself, the parameters (Real parameters of
+    the component) and the finer step (a valid step of the base)."""
     from ..engine import scenario
     from . import cosim
 
-    if not isinstance(t.budget, int) or t.budget < 4:
-        raise ScenarioError("--budget", [f"{t.budget!r}: must be an integer >= 4"])
-    if not isinstance(t.seed, int) or isinstance(t.seed, bool) or not 0 <= t.seed < 2**32:
-        # the optimiser's generator takes 32 bits: a larger seed would be folded onto a smaller one unseen
-        raise ScenarioError(t.path or "--seed", [f"seed = {t.seed!r}: must be an integer in [0, 4294967295]"])
-    if not isinstance(t.max_reference_steps, int) or t.max_reference_steps < 1000:
-        where = t.path or "max_reference_steps"
-        raise ScenarioError(
-            where, [f"max_reference_steps = {t.max_reference_steps!r}: must be an integer >= 1000"]
+    try:
+        sc = scenario.load(t.base)
+        _, mds, _ = cosim.load_system(sc)
+    except ScenarioError as exc:
+        if not base_problems:  # the scenario given on the command line: its own error, as `run` gives it
+            raise
+        return [f"base {t.base.name}: {p}" for p in exc.problems]
+    variables = {v.name: v for v in mds[t.component].modelVariables if v.causality == "parameter"}
+    problems = []
+    for i, p in enumerate(t.params):
+        v = variables.get(p.name)
+        if v is None:
+            problems.append(f"{where(i, p.name)}: {p.name!r} is not a parameter of {t.component} (parameters: "
+                            f"{', '.join(variables)})")  # fmt: skip
+        elif v.type != "Real":
+            problems.append(f"{where(i, p.name)}: {p.name!r} is a {v.type} parameter of {t.component}: only Real "
+                            "parameters are tuned (bounds apply to numbers)")  # fmt: skip
+    try:
+        _runs(t, sc)
+    except ScenarioError as exc:
+        problems.append(
+            f"finer = {t.finer!r}: the finer run's step {sc.step:g}/{t.finer} s does not suit {t.base.name}: "
+            + "; ".join(exc.problems)
         )
-    sc = scenario.load(t.base)
-    _, mds, _ = cosim.load_system(sc)
-    known = {v.name for v in mds[t.component].modelVariables if v.causality == "parameter"}
-    bad = [p.name for p in t.params if p.name not in known]
-    if bad:
-        raise ScenarioError("--params", [f"{n!r} is not a parameter of {t.component}" for n in bad])
-    return t
+    return problems
 
 
 def _runs(t: Tuning, sc):

@@ -168,11 +168,42 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, 
         res = _search(t, pop, base_values, generation)
     except _Escape as escape:
         raise escape.error from None
+    failed = [row for row in g.history if _failed(row)]
+    if g.history and len(failed) == len(g.history):
+        # nothing was learnt: no candidate to ship (its score would be the failure score)
+        for name in ("tuned.toml", "tuning.json", "convergence.png"):
+            (out_dir / name).unlink(missing_ok=True)
+        raise TuningFailed(len(g.history), _first_error(failed))
     summary = _summary(t, g, str(res.message))
     (out_dir / "tuning.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     convergence_plot(g.history, out_dir / "convergence.png")
     write_scenario(t, summary["best"], out_dir / "tuned.toml", score=summary["score"])
     return summary
+
+
+class TuningFailed(RuntimeError):
+    """Every evaluation of a tuning failed: there is no tuned scenario to write (``tune`` exits 1)."""
+
+    def __init__(self, n: int, error: str):
+        super().__init__(
+            f"every one of the {n} evaluations failed, so no tuned.toml was written; the first error: "
+            f"{error or 'none recorded'}"
+        )
+
+
+def _failed(row: dict) -> bool:
+    """The evaluation failed: an exception, or a run that did not complete (the failure score)."""
+    return row.get("status") != "ok" or row.get("score") is None or "failed" in (row.get("penalties") or {})
+
+
+def _first_error(rows: list[dict]) -> str:
+    for row in rows:
+        if row.get("error"):
+            return row["error"]
+        for label, r in (row.get("runs") or {}).items():
+            if isinstance(r, dict) and r.get("error"):
+                return f"{label}: {r['error']}"
+    return ""
 
 
 def _search(t: Tuning, pop: int, base_values: dict, generation):
