@@ -128,3 +128,14 @@ def test_plot_draws_one_axis_per_signal_with_every_result():
     import matplotlib.pyplot as plt
 
     plt.close("all")
+
+
+@pytest.mark.integration
+def test_metadata_names_the_kernel_path_of_each_fmu():
+    """pythonfmu FMUs name their compiled library (the valve has none); native FMUs say they are C."""
+    r = pneucosim.run(PAPER, stop_time=0.05)
+    assert set(r.metadata["kernels"]) == {"plant", "controller", "road"}
+    assert all(v.startswith("native (libpneucosim_kernels-") for v in r.metadata["kernels"].values())
+    native = pneucosim.run(PAPER, stop_time=0.05, system=ROOT / "scenarios" / "paper-loop-native.ssd")
+    assert native.metadata["kernels"] == dict.fromkeys(("road", "plant", "controller", "valve"),
+                                                       "native FMU (C kernels, no Python)")  # fmt: skip
