@@ -240,6 +240,60 @@ def _vs_ref(name, **changes):
     return 100.0 * (co / _result("ref", name, _key(both)).metrics["rms_acceleration"] - 1.0)
 
 
+@functools.cache
+def _evaluated(name: str) -> Metrics:
+    """A shipped scenario judged as ``pneucosim tune`` judges a candidate (``tune.evaluate``, default settings):
+    ``score``, ``penalties`` and each run's metrics, ``evaluated("paper-sine-tuned").runs["reference"].adaptation``
+    (runs: ``cosim h=0.001``, ``cosim h=0.00025``, ``reference``)."""
+    import json
+
+    from pneucosim.orchestrator.studies import tasks, tune
+
+    path = ROOT / "scenarios" / f"{name}.toml"
+    row = tune.evaluate(tasks.scenario_payload(path), {"case": 0, "values": {}}, tune.Tuning(path, ()))
+    return json.loads(json.dumps(row), object_hook=Metrics)
+
+
+@functools.cache
+def _reference_steps(name: str) -> int:
+    """DOP853 steps of a shipped scenario's reference as ``max_reference_steps`` counts them (blocks of 64)."""
+    from pneucosim.orchestrator.studies import reference
+
+    polls = [0]
+
+    def poll() -> bool:
+        polls[0] += 1
+        return False
+
+    reference.simulate(_scenario(name, ()), stop=poll)
+    return 64 * polls[0]
+
+
+def _shipped() -> list[str]:
+    """The shipped scenarios' names (scenarios/*.toml with a ``system``: not sweep or tuning files)."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
+    files = sorted((ROOT / "scenarios").glob("*.toml"))
+    return [f.stem for f in files if "system" in tomllib.loads(f.read_text())]
+
+
+def _rms_before(result, t: float, signal: str = "plant.zddot_s") -> float:
+    """The RMS of ``signal`` over the whole run of ``result`` with only its samples before ``t`` counted (the
+    rest as zero): what the start alone contributes."""
+    x = result.signals[signal][result.signals["time"] < t]
+    return float((x @ x / result.signals["time"].size) ** 0.5)
+
+
+def _sweep(name: str):
+    """A shipped sweep file as loaded: ``len(sweep("sweep-mass-road").cases())``."""
+    from pneucosim.orchestrator.studies import sweep
+
+    return sweep.load(ROOT / "scenarios" / f"{name}.toml")
+
+
 NAMESPACE = {
     "co": lambda name, **ch: Metrics(_result("co", name, _key(ch)).metrics),
     "ref": lambda name, **ch: Metrics(_result("ref", name, _key(ch)).metrics),
@@ -249,6 +303,12 @@ NAMESPACE = {
     "recorded": lambda name: _json(ROOT / "benchmarks" / "recorded" / f"{name}.json"),
     "data": lambda path: _json(ROOT / path),
     "scenario": lambda name, **ch: _scenario(name, _key(ch)),
+    "evaluated": _evaluated,
+    "reference_steps": lambda *names: max(_reference_steps(n) for n in names or _shipped()),
+    "rms_before": _rms_before,
+    "shipped": _shipped,
+    "sweep": _sweep,
+    "len": len,
     "defaults": _defaults,
     "linear_modes": _linear_modes,
     "lqr_gains": _lqr_gains,
