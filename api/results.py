@@ -23,9 +23,11 @@ class Result:
 
     Attributes
     ----------
-    signals : dict of str to numpy.ndarray
+    signals : mapping of str to numpy.ndarray
         ``"time"`` [s] and each recorded ``"component.variable"`` (SI units, as the FMUs declare them), one
-        value per output interval. ``result["plant.z_s"]`` is ``result.signals["plant.z_s"]``.
+        value per output interval. ``result["plant.z_s"]`` is ``result.signals["plant.z_s"]``. A dict of
+        arrays in memory; for a long run written to a folder, a ``ResultsFile`` that reads each column from
+        ``results.csv`` when asked (``run``'s ``out``).
     metrics : dict
         What ``metrics.json`` holds: ``rms_acceleration`` [m/s²], ``max_abs_rsd`` [-], ..., ``events``.
     metadata : dict
@@ -76,13 +78,13 @@ class Result:
         status = self.metadata.get("run", {}).get("status", "?")
         rms = self.metrics.get("rms_acceleration")
         what = f", rms_acceleration={rms:.4g} m/s²" if isinstance(rms, float) else ""
-        return (
-            f"Result({self.name!r}, {status}, {len(self.signals.get('time', ()))} samples, "
-            f"{len(self.signals) - 1} signals{what})"
-        )
+        samples = getattr(self.signals, "rows", None)  # a ResultsFile knows without reading the file
+        if samples is None:
+            samples = len(self.signals.get("time", ()))
+        return f"Result({self.name!r}, {status}, {samples} samples, {len(self.signals) - 1} signals{what})"
 
 
-def read_run(folder) -> Result:
+def read_run(folder, signals=None) -> Result:
     """Read a run folder back into the ``Result`` that wrote it.
 
     Parameters
@@ -90,6 +92,9 @@ def read_run(folder) -> Result:
     folder : str or os.PathLike
         A folder written by ``pneucosim run`` or ``pneucosim reference`` (or by ``run``/``reference`` with
         ``out=``), complete or not: an interrupted run's folder reads back what was recorded.
+    signals : list of str, optional
+        Read only these columns of ``results.csv`` (``"time"`` always comes with them; a name the file does
+        not have is left out): a long run's file, read whole, takes about twice its size in memory.
 
     Returns
     -------
@@ -110,24 +115,52 @@ def read_run(folder) -> Result:
         metadata = json.loads((folder / "metadata.json").read_text())
         metrics_file = folder / "metrics.json"
         metrics = json.loads(metrics_file.read_text()) if metrics_file.is_file() else {}
-        signals = read_csv(folder / "results.csv")
+        signals = read_csv(folder / "results.csv", signals)
     except (OSError, ValueError) as exc:
         raise ScenarioError(folder, [f"cannot read the run folder: {exc}"]) from exc
     return Result(signals, metrics, metadata, folder)
 
 
-def read_csv(path: Path) -> dict:
-    """``results.csv`` as name -> array; a last row cut short by a kill is left out."""
+def read_csv(path: Path, signals=None) -> dict:
+    """``results.csv`` as name -> array; a last row cut short by a kill is left out. ``signals``: only these
+    columns (and ``"time"``), read a block of rows at a time."""
     with open(path, newline="") as f:
         rows = csv.reader(f)
         names = next(rows, None)
         if not names:
             raise ValueError(f"{path}: empty")
-        values = list(rows)
+        if signals is None:
+            values = list(rows)
+        else:
+            width, wanted = len(names), set(signals)
+            want = [i for i, n in enumerate(names) if n == "time" or n in wanted]
+            names, parts, block = [names[i] for i in want], [], []
+            for row in rows:
+                block.append(row)
+                if len(block) > _READ_BLOCK:  # the last row waits: it may be the one a kill cut short
+                    parts.append(_columns(block[:-1], want))
+                    block = block[-1:]
+            if block and (len(block[-1]) != width or "" in block[-1]):
+                block.pop()
+            parts.append(_columns(block, want))
+            data = np.concatenate(parts)
+            return {name: data[:, i].copy() for i, name in enumerate(names)}
     if values and (len(values[-1]) != len(names) or "" in values[-1]):
         values.pop()  # the row a kill cut short (the recorder writes whole rows otherwise)
     data = np.array(values, dtype=float).reshape(len(values), len(names))
     return {name: data[:, i].copy() for i, name in enumerate(names)}
+
+
+#: rows ``read_csv`` converts at once when it reads chosen columns
+_READ_BLOCK = 8192
+
+
+def _columns(rows: list, want: list) -> np.ndarray:
+    """The ``want`` columns of ``rows`` as floats (``ValueError`` where a row is short)."""
+    try:
+        return np.array([[r[i] for i in want] for r in rows], dtype=float).reshape(len(rows), len(want))
+    except IndexError:
+        raise ValueError("a row of results.csv has too few values") from None
 
 
 class Table:

@@ -90,7 +90,12 @@ def run(
     -------
     Result
         Signals, metrics and metadata. A run that failed or was stopped comes back with
-        ``complete = False`` and ``error`` set, and its folder says so; it does not raise.
+        ``complete = False`` and ``error`` set, and its folder says so; it does not raise. Without ``out``
+        the signals are arrays in memory, every one of them however long the run. With ``out`` they are in
+        memory only where they are small (under 4 MiB: about 18 s of the default signals at 1 ms); a
+        longer run's ``signals`` read each column from ``results.csv`` when asked, and the metrics, figures
+        and report are computed a block of rows at a time, so memory stays flat in the run's length. For
+        long runs pass ``out`` and read back only what you need: ``read_run(out, signals=[...])``.
 
     Examples
     --------

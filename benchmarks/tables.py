@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/tables.py            # rewrite the tables from benchmarks/recorded/*.json
     .venv/bin/python benchmarks/tables.py --record   # first copy benchmarks/results/*.json there
+    .venv/bin/python benchmarks/tables.py --record bench_long_run   # only the benchmarks named
 
 ``benchmarks/results/`` holds the last run on this machine (not committed); ``benchmarks/recorded/`` the run
 the documentation quotes (committed, with its machine and versions). ``tests/test_docs.py`` checks that
@@ -27,6 +28,8 @@ RECORDED = ROOT / "benchmarks" / "recorded"
 RESULTS = ROOT / "benchmarks" / "results"
 PAGES = (ROOT / "README.md", ROOT / "docs" / "performance.md")
 BENCHES = ("bench_master", "bench_scenario", "bench_native")
+#: benchmarks recorded for the figures they quote in prose (no table): ``--record`` copies one only when named
+RECORD_ONLY = ("bench_long_run",)
 BLOCK = re.compile(r"(<!-- bench:performance:begin -->\n).*?(<!-- bench:performance:end -->)", re.S)
 NATIVE_BLOCK = re.compile(r"(<!-- bench:native:begin -->\n).*?(<!-- bench:native:end -->)", re.S)
 
@@ -160,9 +163,34 @@ def figures(data: dict) -> tuple[str, str]:
     return table(data), native_table(data)
 
 
-def record(results: Path = RESULTS, recorded: Path = RECORDED) -> list[str]:
-    """Copy each benchmark's results from ``results`` to ``recorded`` where it changes the figures (or
-    nothing is recorded yet); the names of those copied. ``FileNotFoundError`` names a missing result."""
+def long_run_figures(data: dict) -> dict:
+    """What ``bench_long_run`` quotes: each command's peak [MiB] per stop time and their ratio, rounded."""
+    return {
+        "peaks": {c: {s: round(r["peak_rss_mib"]) for s, r in by.items()} for c, by in data["rows"].items()},
+        "ratios": {c: round(r, 2) for c, r in data["peak_ratio"].items()},
+        "scenario": data.get("scenario"),
+    }
+
+
+def record_only(name: str, results: Path = RESULTS, recorded: Path = RECORDED) -> bool:
+    """Copy ``RECORD_ONLY`` benchmark ``name`` from ``results`` to ``recorded`` where its quoted figures
+    changed (or nothing is recorded yet); whether it copied. ``FileNotFoundError`` names a missing result."""
+    new = json.loads((results / f"{name}.json").read_text())
+    try:
+        old = json.loads((recorded / f"{name}.json").read_text())
+    except FileNotFoundError:
+        old = None
+    if old is not None and long_run_figures(old) == long_run_figures(new):
+        return False
+    recorded.mkdir(exist_ok=True)
+    shutil.copyfile(results / f"{name}.json", recorded / f"{name}.json")
+    return True
+
+
+def record(results: Path = RESULTS, recorded: Path = RECORDED, names=BENCHES) -> list[str]:
+    """Copy each benchmark of ``names`` (of ``BENCHES``) from ``results`` to ``recorded`` where it changes the
+    figures (or nothing is recorded yet); the names of those copied. ``FileNotFoundError`` names a missing
+    result."""
     recorded.mkdir(exist_ok=True)
     current = {}
     for name in BENCHES:
@@ -171,7 +199,7 @@ def record(results: Path = RESULTS, recorded: Path = RECORDED) -> list[str]:
         except FileNotFoundError:
             current[name] = None
     copied = []
-    for name in BENCHES:
+    for name in (n for n in BENCHES if n in names):
         new = json.loads((results / f"{name}.json").read_text())
         trial = {**current, name: new}
         if current[name] is None or None in trial.values() or figures(trial) != figures(current):
@@ -201,15 +229,34 @@ def render_page(page: Path, text: str, data: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--record", action="store_true", help="copy benchmarks/results/*.json to recorded/ first")
+    ap.add_argument(
+        "--record",
+        nargs="*",
+        metavar="NAME",
+        help="copy benchmarks/results/*.json to recorded/ first (only the benchmarks NAME, where given: "
+        f"{', '.join(BENCHES + RECORD_ONLY)})",
+    )
     a = ap.parse_args(argv)
-    if a.record:
+    unknown = sorted(set(a.record or ()) - set(BENCHES + RECORD_ONLY))
+    if unknown:
+        print(f"tables.py --record: unknown benchmark {', '.join(unknown)}", file=sys.stderr)
+        return 2
+    only = [n for n in a.record or () if n in RECORD_ONLY]
+    for name in only:
         try:
-            copied = record()
+            copied = record_only(name)
         except FileNotFoundError as exc:
             print(f"tables.py --record: no result {exc.filename}: run the benchmark first", file=sys.stderr)
             return 2
-        for name in BENCHES:
+        print(f"{'recorded' if copied else 'unchanged (same figures)'}: benchmarks/recorded/{name}.json")
+    tables = [n for n in BENCHES if n in a.record] if a.record else list(BENCHES)
+    if a.record is not None and tables:
+        try:
+            copied = record(names=tables)
+        except FileNotFoundError as exc:
+            print(f"tables.py --record: no result {exc.filename}: run the benchmark first", file=sys.stderr)
+            return 2
+        for name in tables:
             print(
                 f"{'recorded' if name in copied else 'unchanged (same figures)'}: benchmarks/recorded/{name}.json"
             )

@@ -80,10 +80,13 @@ class ClosedLoop:
         """The compiled kernels compute this loop's right-hand side."""
         return self._native is not None
 
-    def solve_native(self, t_span, X0, t_eval, rtol: float, atol, max_step: float, stop=None):
+    def solve_native(self, t_span, X0, t_eval, rtol: float, atol, max_step: float, stop=None, out=None,
+                     release=None):  # fmt: skip
         """DOP853 in the compiled kernels (``kernels.c``: scipy's DOP853 and solve_ivp's ``t_eval`` loop over
         the compiled right-hand side): ``(ts, Xs, error)``; only where ``native``. ``stop()`` returning True
-        ends it early (polled every 64 steps), with an error that says so."""
+        ends it early (polled every 64 steps), with an error that says so. ``out``: the array the states are
+        written into (``len(t_eval)`` rows, C order; default a new one); ``release()`` is called every
+        ``RELEASE_POLLS`` polls (what a file-backed ``out`` uses to let written pages go)."""
         from ...fmus.native import dop853_tableau as dop
 
         _, code, parr, varr, garr = self._native
@@ -102,10 +105,18 @@ class ClosedLoop:
         def road_cb(t, z):
             z[0], z[1] = self.road(t)
 
+        polls = [0]
+
         def poll():
+            polls[0] += 1
+            if release is not None and polls[0] % RELEASE_POLLS == 0:
+                release()
             return 1 if STOP.signum is not None or (stop is not None and stop()) else 0
 
-        out = np.zeros((len(t_eval), n))
+        if out is None:
+            out = np.zeros((len(t_eval), n))
+        elif out.shape != (len(t_eval), n) or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise ValueError(f"solve_native: out must be a C-ordered float array of shape {(len(t_eval), n)}")
         info, fail_x = np.zeros(4), np.zeros(n)
         X0, atol = np.ascontiguousarray(X0, dtype=float), np.ascontiguousarray(atol, dtype=float)
         keep = (native.ROAD_CALLBACK(road_cb), native.POLL_CALLBACK(poll))  # alive for the call
@@ -178,16 +189,23 @@ class ClosedLoop:
         the PPF bound broken and the theta_G guard active are evaluated at each sample, and a sample that
         starts flagged counts once, with the time to the next sample (so at ``t_k`` the counters cover
         ``[t_0, t_k)``). Counts are of samples here, of RK4 sub-steps in co-simulation: compare the times."""
-        out, nv, tv, ng, tg = [], 0, 0.0, 0, 0.0
+        return list(self.iter_event_counters(ts, Xs))
+
+    def iter_event_counters(self, ts, Xs):
+        """``event_counters``, one sample at a time (what a long solve streams)."""
+        nv, tv, ng, tg = 0, 0.0, 0, 0.0
         for k, (t, X) in enumerate(zip(ts, Xs)):
-            out.append((nv, tv, ng, tg))
+            yield (nv, tv, ng, tg)
             if k + 1 < len(ts):
                 state = ctl.ControllerState(tuple(X[6:]))
                 violated, guarded = core.flags(state, self.measurement(t, X[:5]), t, self.g)
                 dt = ts[k + 1] - t
                 nv, tv = nv + violated, tv + violated * dt
                 ng, tg = ng + guarded, tg + guarded * dt
-        return out
+
+
+#: ``solve_native`` calls ``release`` every this many polls (of 64 steps each)
+RELEASE_POLLS = 256
 
 
 def build(scenario: Scenario) -> ClosedLoop:

@@ -13,7 +13,7 @@ import re
 import numpy as np
 
 from ..engine import cosimulation as engine
-from ..engine import domain
+from ..engine import domain, recorder
 from ..engine.cosimulation import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
 from ..engine.scenario import Scenario
 from ..engine.system import SystemDescription
@@ -53,9 +53,15 @@ class PneucosimDomain(domain.Domain):
         return super().coerce(model, variables, values, where)
 
     def events(self, signals):
-        """The controller's PPF-bound violations and theta_G guard activity (first time and count)."""
-        out, t = [], signals.get("time")
-        for name, counter in signals.items():
+        """The controller's PPF-bound violations and theta_G guard activity (first time and count). Only the
+        counters and the time are read (``signals`` may be a ``ResultsFile``: one pass over those columns)."""
+        counters = [n for n in signals if dict(_COUNTERS).get(n.rpartition(".")[2])]
+        if not counters:
+            return []
+        cols = recorder.columns(signals, ["time", *counters])
+        out, t = [], cols.get("time")
+        for name in counters:
+            counter = cols[name]
             inst, _, var = name.rpartition(".")
             event = dict(_COUNTERS).get(var)
             if event and len(counter) and counter[-1] > 0:

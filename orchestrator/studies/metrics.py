@@ -147,17 +147,26 @@ def _bilinear(b, a, fs: float) -> tuple[float, ...]:
 def wk_filter(acc: np.ndarray, fs: float) -> np.ndarray:
     """Acceleration weighted by W_k, sampled at ``fs`` [Hz]: the four sections, each bilinear-transformed,
     in cascade (direct form II transposed, from rest). Plain numpy and Python: ``scipy.signal`` alone
-    costs a second to import, most of a short run's command."""
-    y = [float(v) for v in np.asarray(acc, dtype=float)]
+    costs a second to import, most of a short run's command. The recursion runs over Python floats a block
+    of samples at a time (the same operations in the same order as over the whole signal at once), so that a
+    long signal costs one array, not a list of Python floats."""
+    y = np.array(acc, dtype=float)
     for b, a in wk_sections():
-        b0, b1, b2, a1, a2 = _bilinear(b, a, fs)
+        b0, b1, b2, a1, a2 = (float(c) for c in _bilinear(b, a, fs))
         z1 = z2 = 0.0
-        for i, x in enumerate(y):
-            out = b0 * x + z1
-            z1 = b1 * x - a1 * out + z2
-            z2 = b2 * x - a2 * out
-            y[i] = out
-    return np.array(y)
+        for start in range(0, y.size, _WK_BLOCK):
+            seg = y[start : start + _WK_BLOCK].tolist()
+            for i, x in enumerate(seg):
+                out = b0 * x + z1
+                z1 = b1 * x - a1 * out + z2
+                z2 = b2 * x - a2 * out
+                seg[i] = out
+            y[start : start + _WK_BLOCK] = seg
+    return y
+
+
+#: samples ``wk_filter`` turns into Python floats at once
+_WK_BLOCK = 1 << 16
 
 
 def rms(x) -> float:
@@ -195,44 +204,136 @@ def settled(settling, end_time: float | None, hold: float = SETTLE_HOLD) -> floa
     return settling
 
 
-def compute(signals: dict, *, transient: float = 2.0, settle_band: float = SETTLE_BAND) -> dict:
-    """Metrics of one run (None where the signal was not recorded or the run is empty)."""
-    t = signals["time"]
-    out = {}
-    get = signals.get
-    acc, rsd, rtf, u = get("plant.zddot_s"), get("plant.RSD"), get("plant.RTF"), get("controller.u")
-    ua, zs = get("valve.u_applied"), get("plant.z_s")
-    if t.size == 0:
-        return {"samples": 0}
-    after = t >= transient
-    if acc is not None:
-        out["rms_acceleration"] = rms(acc)
-        out["rms_acceleration_after_2s"] = rms(acc[after])
-        fs = 1.0 / (t[1] - t[0]) if t.size > 1 else float("nan")
-        if t.size > 16 and fs >= 2 * 80.0:
-            out["wk_rms_acceleration"] = rms(wk_filter(acc, fs))
-            out["wk_rms_acceleration_after_2s"] = rms(wk_filter(acc, fs)[after])
-    if rsd is not None:
-        out["max_abs_rsd"] = float(np.max(np.abs(rsd)))
-    if rtf is not None:
-        out["max_rtf"] = float(np.max(np.abs(rtf)))
-    if u is not None:
-        out["rms_command"] = rms(u)
-        out["max_abs_command"] = float(np.max(np.abs(u)))
-    if ua is not None:
-        out["rms_applied_voltage"] = rms(ua)
-        out["max_abs_applied_voltage"] = float(np.max(np.abs(ua)))
-    if zs is not None:
-        out["settling_time"] = settling_time(t, zs, settle_band)
-    for name, key in (
-        ("controller.ppf_violations", "ppf_violations"),
-        ("controller.guard_active", "guard_active"),
-    ):
-        if name in signals:
-            out[key] = int(signals[name][-1])
-    e1, lo, hi = get("controller.e1"), get("controller.ppf_lower"), get("controller.ppf_upper")
-    if e1 is not None and lo is not None and hi is not None:
-        out["ppf_violations_sampled"] = int(np.count_nonzero((e1 <= lo) | (e1 >= hi)))
-    out["samples"] = int(t.size)
-    out["duration"] = float(t[-1] - t[0])
-    return out
+#: the signals ``compute`` reads
+SIGNALS = (
+    "time",
+    "plant.zddot_s",
+    "plant.RSD",
+    "plant.RTF",
+    "controller.u",
+    "valve.u_applied",
+    "plant.z_s",
+    "controller.ppf_violations",
+    "controller.guard_active",
+    "controller.e1",
+    "controller.ppf_lower",
+    "controller.ppf_upper",
+)
+#: the metrics' signals whose whole array a metric needs (the RMS sums); the others reduce block by block
+_WHOLE = ("plant.zddot_s", "controller.u", "valve.u_applied")
+_MAX_ABS = (("plant.RSD", "max_abs_rsd"), ("plant.RTF", "max_rtf"), ("controller.u", "max_abs_command"),
+            ("valve.u_applied", "max_abs_applied_voltage"))  # fmt: skip
+_COUNTERS = (("controller.ppf_violations", "ppf_violations"), ("controller.guard_active", "guard_active"))
+
+
+def compute(signals, *, transient: float = 2.0, settle_band: float = SETTLE_BAND) -> dict:
+    """Metrics of one run (None where the signal was not recorded or the run is empty). ``signals``: a dict
+    of arrays, or a ``ResultsFile`` (engine/recorder.py), read a block of rows at a time."""
+    from ..engine.recorder import blocks
+
+    stream = Stream(transient=transient, settle_band=settle_band)
+    for block in blocks(signals, SIGNALS):
+        stream.feed(block)
+    return stream.result()
+
+
+class Stream:
+    """``compute``'s metrics of signals that come a block of rows at a time (``feed`` each, in order, then
+    ``result``), bit for bit what ``compute`` gives of the whole arrays: the RMS of acceleration, command and
+    applied voltage keep their whole signals (numpy's sum depends on the array), the maxima, counts, settling
+    time and span reduce as they come. Each block is a dict ``{name: array}`` with the same names, ``"time"``
+    among them. ``samples``, ``first_time`` and ``last_time`` say what has come so far."""
+
+    def __init__(self, *, transient: float = 2.0, settle_band: float = SETTLE_BAND):
+        self.transient, self.settle_band = transient, settle_band
+        self.samples = 0
+        self.first_time = self.last_time = None  #: numpy scalars, as the arrays hold them
+        self._second_time = None
+        self._names: set = set()
+        self._whole: dict = {n: [] for n in _WHOLE}
+        self._after: list = []
+        self._max: dict = {n: [] for n, _ in _MAX_ABS}
+        self._last: dict = {}
+        self._sampled = 0
+        self._ever_outside = self._pending = False
+        self._settle = None
+
+    def feed(self, block: dict) -> None:
+        t = block["time"]
+        if not len(t):
+            return
+        self._names |= set(block)
+        if self.first_time is None:
+            self.first_time = t[0]
+        if self._second_time is None and self.samples + len(t) > 1:
+            self._second_time = t[1 - self.samples]
+        self.samples += len(t)
+        self.last_time = t[-1]
+        self._after.append(t >= self.transient)
+        for n in _WHOLE:
+            if n in block:
+                self._whole[n].append(block[n])
+        for n, _ in _MAX_ABS:
+            if n in block:
+                self._max[n].append(np.max(np.abs(block[n])))
+        zs = block.get("plant.z_s")
+        if zs is not None:
+            if self._pending:  # the sample after the last one outside the band
+                self._settle, self._pending = t[0], False
+            outside = np.nonzero(np.abs(zs) >= self.settle_band)[0]
+            if outside.size:
+                self._ever_outside = True
+                last = outside[-1]
+                self._pending = last + 1 >= len(t)
+                self._settle = None if self._pending else t[last + 1]
+        for n, _ in _COUNTERS:
+            if n in block:
+                self._last[n] = block[n][-1]
+        e1, lo, hi = (
+            block.get("controller.e1"),
+            block.get("controller.ppf_lower"),
+            block.get("controller.ppf_upper"),
+        )
+        if e1 is not None and lo is not None and hi is not None:
+            self._sampled += int(np.count_nonzero((e1 <= lo) | (e1 >= hi)))
+
+    def _array(self, parts: list) -> np.ndarray:
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    def result(self) -> dict:
+        if not self.samples:
+            return {"samples": 0}
+        out, has = {}, self._names.__contains__
+        after = self._array(self._after)
+        if has("plant.zddot_s"):
+            acc = self._array(self._whole["plant.zddot_s"])
+            out["rms_acceleration"] = rms(acc)
+            out["rms_acceleration_after_2s"] = rms(acc[after])
+            fs = 1.0 / (self._second_time - self.first_time) if self.samples > 1 else float("nan")
+            if self.samples > 16 and fs >= 2 * 80.0:
+                weighted = wk_filter(acc, fs)
+                out["wk_rms_acceleration"] = rms(weighted)
+                out["wk_rms_acceleration_after_2s"] = rms(weighted[after])
+                del weighted
+            del acc
+        for n, key in _MAX_ABS[:2]:
+            if has(n):
+                out[key] = float(np.max(np.array(self._max[n])))
+        for n, rms_key, max_key in (("controller.u", "rms_command", "max_abs_command"),
+                                    ("valve.u_applied", "rms_applied_voltage", "max_abs_applied_voltage")):  # fmt: skip
+            if has(n):
+                out[rms_key] = rms(self._array(self._whole[n]))
+                out[max_key] = float(np.max(np.array(self._max[n])))
+        if has("plant.z_s"):
+            if not self._ever_outside:
+                out["settling_time"] = float(self.first_time)
+            else:
+                out["settling_time"] = None if self._pending else float(self._settle)
+        for n, key in _COUNTERS:
+            if has(n):
+                out[key] = int(self._last[n])
+        if has("controller.e1") and has("controller.ppf_lower") and has("controller.ppf_upper"):
+            out["ppf_violations_sampled"] = self._sampled
+        out["samples"] = int(self.samples)
+        out["duration"] = float(self.last_time - self.first_time)
+        return out

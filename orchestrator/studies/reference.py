@@ -14,6 +14,8 @@ explicit method resolves with very short steps; ``Radau`` is available as the st
 
 from __future__ import annotations
 
+import mmap
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,8 +48,9 @@ def _t_eval(scenario: Scenario) -> np.ndarray:
     return t_eval
 
 
-def _integrate(loop: ClosedLoop, scenario: Scenario, tolerances: Tolerances, stop, max_steps):
-    """``(ts, Xs, error, integrator)``: the compiled DOP853 where it can, else ``solve_ivp``."""
+def _integrate(loop: ClosedLoop, scenario: Scenario, tolerances: Tolerances, stop, max_steps, spill=None):
+    """``(ts, Xs, error, integrator)``: the compiled DOP853 where it can, else ``solve_ivp``. ``spill``: a
+    ``Spill`` for the compiled DOP853's states (they are written to its file, not kept in memory)."""
     X0, t_eval = loop.initial(scenario.start_time), _t_eval(scenario)
     native_solve = (
         tolerances.method == "DOP853"
@@ -61,8 +64,10 @@ def _integrate(loop: ClosedLoop, scenario: Scenario, tolerances: Tolerances, sto
     try:
         if native_solve:
             span, atol = (scenario.start_time, scenario.stop_time), loop.atol(len(X0), tolerances.atol_scale)
-            return (*loop.solve_native(span, X0, t_eval, tolerances.rtol, atol, scenario.output_interval, stop),
-                    integrator)  # fmt: skip
+            buffer = spill.array(len(t_eval), len(X0)) if spill is not None else None
+            release = spill.release if spill is not None else None
+            return (*loop.solve_native(span, X0, t_eval, tolerances.rtol, atol, scenario.output_interval, stop,
+                                       buffer, release), integrator)  # fmt: skip
         return (*_solve_ivp(loop, scenario, X0, t_eval, tolerances), integrator)
     except ArithmeticError as exc:  # StateError: the physics left its domain
         error = f"reference stopped: {exc}"
@@ -78,20 +83,69 @@ def simulate(
     out_dir: Path | None = None,
     stop=None,
     max_steps: int | None = None,
+    keep: bool | None = None,
+    observe=None,
 ) -> RunResult:
     """Integrate the scenario's closed loop; sample every output interval; write results like ``run``.
 
     ``stop()`` returning True ends the solve early; so does a solve of more than ``max_steps`` DOP853 steps
     (counted in blocks of 64 by the compiled integrator, as rhs calls / 12 by ``solve_ivp``: a limit of
-    work, so the same on every machine). Either way the result is incomplete and says so."""
+    work, so the same on every machine). Either way the result is incomplete and says so.
+
+    The outputs are computed, written and handed on a block of rows at a time: ``observe(block)`` sees each
+    block (``{"time": array, name: array, ...}``, in order). ``keep``: the signals in memory (the result's
+    ``signals``, a dict); ``False``: not kept, ``signals`` is then a ``ResultsFile`` over ``results.csv``
+    (empty without ``out_dir``); ``None`` (default): kept without ``out_dir``, and with it where they fit
+    the recorder's memory limit (``recorder.MEMORY_LIMIT``), as a co-simulation's."""
+    from ..engine import recorder
+
     loop = build(scenario)
-    t_wall = time.perf_counter()
-    ts, Xs, error, integrator = _integrate(loop, scenario, tolerances, stop, max_steps)
-    wall = time.perf_counter() - t_wall
-    rows = [loop.outputs(t, X, c) for t, X, c in zip(ts, Xs, loop.event_counters(ts, Xs))]
-    signals = {"time": np.asarray(ts)}
-    for name in scenario.record:
-        signals[name] = np.array([r[name] for r in rows]) if rows else np.zeros(0)
+    names = list(scenario.record)
+    rows = len(_t_eval(scenario))
+    if keep is None:
+        keep = out_dir is None or rows * (len(names) + 1) * 8 <= recorder.MEMORY_LIMIT
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+    # signals not kept, states not either: a long solve's trajectory goes to a temporary file (the compiled
+    # DOP853 writes it there) and comes back a block of rows at a time
+    states = rows * len(loop.initial(scenario.start_time)) * 8
+    spill = Spill(out_dir) if not keep and states > recorder.MEMORY_LIMIT else None
+    csv = None
+    try:
+        t_wall = time.perf_counter()
+        ts, Xs, error, integrator = _integrate(loop, scenario, tolerances, stop, max_steps, spill)
+        wall = time.perf_counter() - t_wall
+        if out_dir is not None:
+            csv = open(out_dir / "results.csv", "w")
+            csv.write(recorder.csv_header(names))
+        parts = {n: [] for n in ["time", *names]}
+        for block in output_blocks(loop, names, ts, Xs):
+            if csv is not None:
+                csv.write(recorder.csv_rows(np.column_stack([np.asarray(block[n], dtype=float)
+                                                             for n in ["time", *names]])))  # fmt: skip
+            if observe is not None:
+                observe(block)
+            if keep:
+                for n, v in block.items():
+                    parts[n].append(v)
+            if spill is not None:
+                spill.release()
+        del Xs
+    finally:
+        if csv is not None:
+            csv.close()
+        if spill is not None:
+            spill.close()
+    if keep:
+        signals = {"time": np.concatenate(parts["time"]) if parts["time"] else np.asarray(ts)}
+        for name in names:
+            signals[name] = np.concatenate(parts[name]) if parts[name] else np.zeros(0)
+    elif out_dir is not None:
+        signals = recorder.ResultsFile(out_dir / "results.csv", names, len(ts))
+    else:
+        signals = {}
+    del parts
     meta = {
         "scenario": {"name": scenario.name, "file": str(scenario.path)},
         "reference": {
@@ -114,11 +168,51 @@ def simulate(
     }
     result = RunResult(scenario, signals, meta, out_dir, error is None, error)
     if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_csv(out_dir / "results.csv", signals, scenario.record)
         write_json(out_dir / "metadata.json", meta)
     return result
+
+
+class Spill:
+    """A file-backed array for the compiled DOP853's states: an unlinked temporary file in ``folder`` (the
+    system's temporary folder where None), mapped; ``release()`` lets the pages written so far go from this
+    process's memory (they stay in the file and come back when read), so a long solve's trajectory does not
+    sit in memory. Linux (``madvise``); elsewhere ``release`` does nothing."""
+
+    def __init__(self, folder=None):
+        self._file = tempfile.TemporaryFile(dir=folder, prefix=".reference-states-")
+        self._map = None
+
+    def array(self, rows: int, n: int) -> np.ndarray:
+        size = max(rows * n * 8, mmap.PAGESIZE)
+        self._file.truncate(size)
+        self._map = mmap.mmap(self._file.fileno(), size)
+        return np.frombuffer(self._map, dtype=float, count=rows * n).reshape(rows, n)
+
+    def release(self) -> None:
+        if self._map is not None and hasattr(self._map, "madvise") and hasattr(mmap, "MADV_DONTNEED"):
+            self._map.madvise(mmap.MADV_DONTNEED)
+
+    def close(self) -> None:
+        """Close the file (the mapping goes with the last array that views it)."""
+        self._map = None
+        self._file.close()
+
+
+#: output rows computed at once (each a dict of every output while its block is built)
+BLOCK_ROWS = 4096
+
+
+def output_blocks(loop: ClosedLoop, names, ts, Xs, rows: int = BLOCK_ROWS):
+    """The recorded outputs of the solution ``(ts, Xs)``, blocks of at most ``rows`` rows, each
+    ``{"time": array, name: array, ...}`` (an array as ``np.array`` makes it of the block's values)."""
+    counters = loop.iter_event_counters(ts, Xs)
+    for start in range(0, len(ts), rows):
+        end = min(len(ts), start + rows)
+        outs = [loop.outputs(ts[k], Xs[k], next(counters)) for k in range(start, end)]
+        block = {"time": np.asarray(ts[start:end])}
+        for name in names:
+            block[name] = np.array([r[name] for r in outs])
+        yield block
 
 
 def _with_step_limit(stop, max_steps: int | None, loop: ClosedLoop, native_solve: bool):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from . import metrics as _metrics
 
 
@@ -27,26 +29,84 @@ FIGURES = (
 )
 
 
+#: the signals the figures draw
+FIGURE_SIGNALS = tuple(f[2] for f in FIGURES) + (
+    "controller.ppf_upper",
+    "controller.ppf_lower",
+    "valve.u_applied",
+)
+#: a line of more samples is drawn from ``DECIMATE_BUCKETS`` buckets, each its min and max (so the peaks
+#: stay): a figure 880 pixels wide shows no more, and a long run's figures cost what a short run's do
+MAX_POINTS = 4000
+DECIMATE_BUCKETS = MAX_POINTS // 2
+
+
+def decimated(signals, names=FIGURE_SIGNALS, buckets: int = DECIMATE_BUCKETS) -> dict:
+    """``{name: (t, y)}`` of those ``names`` that ``signals`` (a dict or a ``ResultsFile``) has: the samples
+    as they are where there are at most ``2 buckets``, else each bucket's minimum and maximum in the order
+    they came (NaN kept: it is its bucket's extreme). Reads a ``ResultsFile`` once, a block of rows at a
+    time."""
+    from ..engine.recorder import ResultsFile, blocks
+
+    names = [n for n in names if n in signals and n != "time"]
+    if not names:
+        return {}
+    rows = signals.rows if isinstance(signals, ResultsFile) else len(signals["time"])
+    if rows is None:
+        rows = len(signals["time"])
+    if rows <= 2 * buckets:
+        cols = blocks(signals, ["time", *names], rows=max(rows, 1))
+        block = next(cols, None) or {n: np.zeros(0) for n in ["time", *names]}
+        return {n: (block["time"], block[n]) for n in names}
+    size = -(-rows // buckets)  # samples per bucket
+    parts = {n: ([], []) for n in names}
+    carry: dict = {}
+    for block in blocks(signals, ["time", *names]):
+        block = {n: np.concatenate([carry[n], v]) for n, v in block.items()} if carry else block
+        whole = len(block["time"]) // size * size
+        _min_max(block, names, whole, size, parts)
+        carry = {n: v[whole:] for n, v in block.items()}
+    if carry and len(carry["time"]):
+        _min_max(carry, names, len(carry["time"]), len(carry["time"]), parts)
+    return {n: (np.concatenate(ts), np.concatenate(ys)) for n, (ts, ys) in parts.items()}
+
+
+def _min_max(block: dict, names, whole: int, size: int, parts: dict) -> None:
+    """Append each bucket's min and max (by time order) of ``block[:whole]`` (``whole // size`` buckets)."""
+    if not whole:
+        return
+    base = np.arange(0, whole, size)[:, None]
+    for n in names:
+        y = block[n][:whole].reshape(-1, size)
+        lo, hi = np.argmin(y, axis=1)[:, None], np.argmax(y, axis=1)[:, None]
+        idx = (base + np.sort(np.hstack([lo, hi]), axis=1)).ravel()
+        parts[n][0].append(block["time"][idx])
+        parts[n][1].append(block[n][idx])
+
+
 def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None, prefix: str = "") -> list[Path]:
-    """One PNG per quantity with every run of ``runs`` (label -> signals) overlaid; returns the files."""
+    """One PNG per quantity with every run of ``runs`` (label -> signals: a dict or a ``ResultsFile``)
+    overlaid, each line decimated (``decimated``); returns the files."""
     plt = pyplot()
     out_dir = Path(out_dir)
+    lines = {label: decimated(sig) for label, sig in runs.items()}
+    bound_lines = {k: decimated(v) for k, v in bounds.items()} if bounds else lines
     files = []
     for stem, title, name, ylabel, scale in FIGURES:
         fig, ax = plt.subplots(figsize=(8, 3.6))
-        for label, sig in runs.items():
-            if name in sig and len(sig["time"]):
-                ax.plot(sig["time"], sig[name] * scale, label=label, lw=1.0)
+        for label, sig in lines.items():
+            if name in sig and len(sig[name][0]):
+                ax.plot(sig[name][0], sig[name][1] * scale, label=label, lw=1.0)
         if stem == "displacement":
-            for sig in (bounds or runs).values():
-                if "controller.ppf_upper" in sig and sig["controller.ppf_upper"].any():
-                    ax.plot(sig["time"], sig["controller.ppf_upper"], "k--", lw=0.8, label="PPF bounds")
-                    ax.plot(sig["time"], sig["controller.ppf_lower"], "k--", lw=0.8)
+            for sig in bound_lines.values():
+                if "controller.ppf_upper" in sig and sig["controller.ppf_upper"][1].any():
+                    ax.plot(*sig["controller.ppf_upper"], "k--", lw=0.8, label="PPF bounds")
+                    ax.plot(*sig["controller.ppf_lower"], "k--", lw=0.8)
                     break
         if stem == "voltage":
-            for sig in runs.values():
-                if "valve.u_applied" in sig and len(runs) == 1:
-                    ax.plot(sig["time"], sig["valve.u_applied"], lw=0.8, label="applied (after valve)")
+            for sig in lines.values():
+                if "valve.u_applied" in sig and len(lines) == 1:
+                    ax.plot(*sig["valve.u_applied"], lw=0.8, label="applied (after valve)")
         if stem == "voltage":  # commands reach thousands of volts while the valve applies at most u_L = 10 V
             ax.set_yscale("symlog", linthresh=10.0)
         ax.set_title(title)
@@ -61,6 +121,15 @@ def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None, prefix: st
         plt.close(fig)
         files.append(path)
     return files
+
+
+def span(signals) -> tuple[int, float | None, float | None]:
+    """``(samples, first time, last time)`` of ``signals`` (a dict or a ``ResultsFile``, whose time column
+    alone is read)."""
+    from ..engine.recorder import columns
+
+    t = columns(signals, ["time"]).get("time", np.zeros(0))
+    return (len(t), float(t[0]), float(t[-1])) if len(t) else (0, None, None)
 
 
 #: masters whose communication step is fixed, so that the controller's sub-steps can be counted afterwards
@@ -79,29 +148,30 @@ def closed_loop(sc):
         return None
 
 
-def count_totals(result, loop=None) -> dict:
+def count_totals(result, loop=None, span_=None) -> dict:
     """What each event count of ``result`` is out of: ``{metric: (total, what)}``.
 
     The co-simulated controller counts its RK4 sub-steps, ``substeps(h_c, max_internal_step)`` in each of its
     communication steps ``h_c`` (the master step times the controller's rate), which only a fixed-step master
     makes known afterwards; the reference counts its output intervals (``ClosedLoop.event_counters``);
-    ``ppf_violations_sampled`` counts recorded samples. ``loop``: ``closed_loop(result.scenario)``, if built.
+    ``ppf_violations_sampled`` counts recorded samples. ``loop``: ``closed_loop(result.scenario)``, if built;
+    ``span_``: ``span(result.signals)``, if known.
     """
     from ...fmus.integrators import substeps
 
-    t = result.signals["time"]
-    out = {"ppf_violations_sampled": (len(t), "samples")} if len(t) else {}
-    if len(t) < 2:
+    n, first, last = span_ if span_ is not None else span(result.signals)
+    out = {"ppf_violations_sampled": (n, "samples")} if n else {}
+    if n < 2:
         return out
     meta, sc = result.metadata, result.scenario
     if "reference" in meta:
-        total, what = len(t) - 1, "output intervals"
+        total, what = n - 1, "output intervals"
     elif meta.get("master", {}).get("algorithm") in FIXED_STEP:
         loop = loop or closed_loop(sc)
         if loop is None:
             return out
         h = sc.step * sc.rates.get(loop.roles["controller"], 1)
-        total = round(float(t[-1] - t[0]) / h) * substeps(h, loop.g.max_internal_step)
+        total = round((last - first) / h) * substeps(h, loop.g.max_internal_step)
         what = "controller sub-steps"
     else:
         return out
@@ -124,14 +194,17 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
         return None, "No passive baseline: the run is incomplete (a baseline would cover another span)."
     from ..engine.runfolder import STOP
 
-    # a signal during the baseline ends the baseline, not the report: the command exits 128 + n after it
+    # a signal during the baseline ends the baseline, not the report: the command exits 128 + n after it;
+    # its outputs stream into the metrics, a block of rows at a time (none kept: flat in the run's length)
+    stream = _metrics.Stream()
     run = reference.simulate(compare.variant_scenario(result.scenario, "passive", loop.roles["controller"]),
-                             stop=STOP)  # fmt: skip
+                             stop=STOP, keep=False, observe=stream.feed)  # fmt: skip
     if STOP.requested:
         return None, "No passive baseline: a signal stopped it."
-    m = _metrics.compute(run.signals)
-    m["end_time"] = float(run.signals["time"][-1]) if len(run.signals["time"]) else None
-    m["count_totals"] = count_totals(run)
+    m = stream.result()
+    n, first, last = stream.samples, stream.first_time, stream.last_time
+    m["end_time"] = float(last) if n else None
+    m["count_totals"] = count_totals(run, span_=(n, None if first is None else float(first), m["end_time"]))
     r = run.metadata["reference"]
     source = (
         f'Passive baseline: the same scenario with the controller variant "passive", solved by the monolithic '
@@ -190,7 +263,6 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
     """``report.md`` with the run's metrics (units, fractions of counts, "never" for a settling time the run
     does not show), the passive car's beside them with the reduction against it, and the five figures."""
     out_dir = Path(out_dir)
-    files = figures({result.scenario.name: result.signals}, out_dir)
     meta = result.metadata
     lines = [f"# {result.scenario.name}", "", result.scenario.description or "", ""]
     if not result.complete:
@@ -205,13 +277,15 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
         )  # "pneucosim kernels" (the compiled DOP853) by default
         how = f"Monolithic reference, {solver} {r['method']}, rtol {r['rtol']:g}, {r['rhs_calls']} rhs calls"
     loop = closed_loop(result.scenario)
+    # the baseline before the figures: its solve and matplotlib are not in memory at once
     passive, source = passive_baseline(result, loop)
-    t = result.signals["time"]
-    end_time = float(t[-1]) if len(t) else None
+    files = figures({result.scenario.name: result.signals}, out_dir)
+    span_ = span(result.signals)
+    end_time = span_[2]
     lines += [f"{how}; wall time {meta['run']['wall_time']:.2f} s.", "", source, ""]
     if passive is not None:
         lines += [f"{_metrics.REDUCTION_RULE}; shown where lower is better.", ""]
-    totals = count_totals(result, loop)
+    totals = count_totals(result, loop, span_)
     lines += metrics_table(metrics, totals, end_time, passive)
     lines += ["", _settling_note(metrics.get("settling_time"), end_time)]
     if meta.get("events"):
