@@ -205,7 +205,7 @@ def test_untrusted_archives_are_refused_before_loading(tmp_path, capsys):
 def test_memory_does_not_grow_with_simulated_time(tmp_path):
     """A long run streams its results: Python memory allocated during the stepping loop stays flat when the
     simulated time grows fourfold (ISO 8608 road, passive, 1 s output interval; the 1000 s version is
-    benchmarks/bench_long_run.py). 5 s against 20 s: tracemalloc slows the loop about fourfold."""
+    benchmarks/bench_long_run.py --stepping). 5 s against 20 s: tracemalloc slows the loop about fourfold."""
     base = scenario.load(ROOT / "scenarios" / "iso8608-b-60kmh.toml").with_changes(
         output_interval=1.0,
         parameters={
