@@ -41,13 +41,13 @@ demo: build
 	@echo "report: runs/demo/paper-sine/report.md; every controller compared: runs/demo/comparison/comparison.md"
 
 test: $(STAMP) tools
-	$(BIN)/ruff check fmus controller orchestrator tests benchmarks
-	$(BIN)/ruff format --check fmus controller orchestrator tests benchmarks
+	$(BIN)/ruff check api fmus controller orchestrator tests benchmarks
+	$(BIN)/ruff format --check api fmus controller orchestrator tests benchmarks
 	$(BIN)/python -m pytest -q
 
 # the edit loop: the unit tests of every floor, no real FMU runs, no clean hosts, no studies (about a minute)
 quick: $(STAMP)
-	$(BIN)/ruff check fmus controller orchestrator tests benchmarks
+	$(BIN)/ruff check api fmus controller orchestrator tests benchmarks
 	$(BIN)/python -m pytest -q -m "not integration and not slow"
 
 # refresh the committed regression baseline on purpose (then commit tests/data with a reason)

@@ -193,7 +193,6 @@ def _defaults():
 def _linear_modes():
     """Eigenvalues [1/s] of the plant linearised at the nominal equilibrium (controller/lqr.py's model)."""
     import numpy as np
-
     from pneucosim.controller import lqr
     from pneucosim.controller.params import ControllerGains
 
