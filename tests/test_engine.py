@@ -100,3 +100,16 @@ def test_the_engine_checks_parameters_by_the_model_description_types(foreign):
     problems = " ".join(info.value.problems)
     assert "parameters.source.slope = 'steep': must be Real" in problems
     assert "parameters.source.nosuch: Ramp has no parameter 'nosuch'" in problems
+
+
+def test_the_generic_domain_refuses_an_integer_an_fmi_integer_cannot_hold():
+    from types import SimpleNamespace
+
+    from pneucosim.orchestrator.engine.domain import GENERIC
+
+    variables = {"n": SimpleNamespace(type="Integer")}
+    assert GENERIC.coerce("M", variables, {"n": 2**31 - 1}, "parameters.m") == ({"n": 2**31 - 1}, [])
+    out, problems = GENERIC.coerce("M", variables, {"n": 2**31}, "parameters.m")
+    assert out == {} and problems == [
+        "parameters.m.n = 2147483648: must fit an FMI Integer, -2147483648 to 2147483647"
+    ]

@@ -143,6 +143,17 @@ def test_a_threshold_on_no_output_is_refused(tmp_path):
     assert len(info.value.problems) == 1
 
 
+@pytest.mark.parametrize("seed", [2**31, 2**33, -(2**31) - 1])
+def test_an_integer_parameter_an_fmi_integer_cannot_hold_is_refused_not_wrapped(tmp_path, seed):
+    """fmi2Integer is a C int: a road seed of 2**33 was passed on and wrapped silently (#24)."""
+    from pneucosim.orchestrator.studies import cosim
+
+    path = _scenario(tmp_path, f'[parameters.road]\nkind = "iso8608"\nseed = {seed}\n')
+    with pytest.raises(ScenarioError, match=rf"parameters.road.seed = {seed}: must fit an FMI Integer"):
+        cosim.check_scenario(path)
+    cosim.check_scenario(_scenario(tmp_path, '[parameters.road]\nkind = "iso8608"\nseed = 2147483647\n'))
+
+
 @pytest.mark.integration
 def test_the_tool_s_own_exported_ssp_runs_as_a_scenario_s_system_with_the_same_results(tmp_path):
     """An exported .ssp named as ``system`` once failed: its components' sources (``resources/X.fmu``) were

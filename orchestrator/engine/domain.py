@@ -33,6 +33,11 @@ class Domain:
             if kind is float and isinstance(v, (int, float)) and not isinstance(v, bool):
                 out[k] = float(v)
             elif kind is int and isinstance(v, int) and not isinstance(v, bool):
+                if not -(2**31) <= v < 2**31:  # fmi2Integer is a C int: a larger value would wrap
+                    problems.append(
+                        f"{where}.{k} = {v!r}: must fit an FMI Integer, -2147483648 to 2147483647"
+                    )
+                    continue
                 out[k] = v
             elif isinstance(v, kind):
                 out[k] = v

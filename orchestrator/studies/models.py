@@ -31,6 +31,10 @@ def effective_parameters(model: str, bound: dict, overrides: dict) -> dict:
     return values
 
 
+#: the range of an FMI 2.0 Integer (fmi2Integer is a C int)
+INT32 = (-(2**31), 2**31 - 1)
+
+
 def coerce(model: str, values: dict, where: str) -> tuple[dict, list[str]]:
     """Values converted to the field types of the model's dataclass, and the problems found (with ranges)."""
     cls = PARAMS.get(model)
@@ -49,6 +53,9 @@ def coerce(model: str, values: dict, where: str) -> tuple[dict, list[str]]:
         elif (
             kind is int and isinstance(v, (int, float)) and not isinstance(v, bool) and float(v).is_integer()
         ):
+            if not INT32[0] <= int(v) <= INT32[1]:  # an FMI Integer is 32 bits: a larger value would wrap
+                problems.append(f"{where}.{k} = {v!r}: must fit an FMI Integer, {INT32[0]} to {INT32[1]}")
+                continue
             out[k] = int(v)
         elif kind is str and isinstance(v, str):
             out[k] = v
