@@ -165,6 +165,104 @@ def test_every_command_line_keeps_the_exit_code_and_folder_contract(files, tmp_p
             assert run["complete"] == (run["status"] == "complete")
 
 
+# ---- tune and sweep command lines: every bad one refused before any folder is touched -------------------
+#: value pools per option: the first are valid, the rest not (a drawn line always holds one bad value)
+DASK_ARGS = {
+    "tune": {
+        "--params": (["k1", "k1,omegaG"], ["nosuch", "variant", "", "k1,,k2", "k1,nosuch"]),
+        "--budget": (["8", "40"], ["0", "3", "-1", "x", "2000000"]),
+        "--seed": (["1", "7"], ["-1", str(2**32), "x"]),
+        "--min-adaptation": (["0.05", "0"], ["-1", "nan", "inf", "x"]),
+        "--workers": (["1", "2"], ["0", "-2", "x"]),
+        "--scheduler": ([], ["nonsense", "tcp://h:99999999", "tcp://:1"]),
+    },
+    "sweep": {
+        "--workers": (["1", "2"], ["0", "-3", "x"]),
+        "--scheduler": ([], ["nonsense", "tcp://h:99999999", "tcp://:1"]),
+        "--retry-failed": ([None], []),
+    },
+}
+DASK_TARGETS = {
+    "tune": ["short", "tuning", "bad-tuning", "sweep", "bad"],
+    "sweep": ["sweep", "bad-sweep", "short", "bad"],
+}
+
+
+@pytest.fixture(scope="module")
+def dask_files(files, tmp_path_factory):
+    """The contract's files and a good and a bad tuning file and a bad sweep file beside them."""
+    tmp = files["short"].parent
+    (tmp / "tuning.toml").write_text(f'base = "{files["short"].name}"\nbudget = 8\n[[param]]\nname = "k1"\n')
+    (tmp / "bad-tuning.toml").write_text(
+        f'base = "{files["short"].name}"\nbudget = 0\nfiner = 0\n[[param]]\nname = "k1"\nlow = "abc"\n'
+        '[[param]]\nname = "k1"\nlog = "no"\n'
+    )
+    (tmp / "bad-sweep.toml").write_text(
+        f'base = "{files["short"].name}"\nmode = "monte-carlo"\nsamples = 10000000\n[[axis]]\nname = "m"\n'
+        'parameter = "plant.nosuch"\nvalues = []\n'
+    )
+    return {**files, "tuning": tmp / "tuning.toml", "bad-tuning": tmp / "bad-tuning.toml",
+            "bad-sweep": tmp / "bad-sweep.toml"}  # fmt: skip
+
+
+@st.composite
+def dask_command_lines(draw):
+    command = draw(st.sampled_from(sorted(DASK_ARGS)))
+    target = draw(st.sampled_from(DASK_TARGETS[command]))
+    options = {}
+    for name, (good, _) in DASK_ARGS[command].items():
+        if good and draw(st.booleans()):
+            options[name] = draw(st.sampled_from(good))
+    bad_target = (
+        target in ("bad", "bad-tuning", "bad-sweep")
+        or (command == "tune" and target == "sweep")
+        or (command == "sweep" and target == "short")
+    )
+    tuning_file = command == "tune" and target in ("tuning", "bad-tuning")
+    if tuning_file:  # a tuning file names its parameters itself
+        options.pop("--params", None)
+    elif command == "tune" and "--params" not in options:
+        options["--params"] = draw(st.sampled_from(["k1", "nosuch"]))
+    poisoned = [
+        n for n, (_, bad) in DASK_ARGS[command].items() if bad and not (tuning_file and n == "--params")
+    ]
+    if not bad_target or draw(st.booleans()):  # at least one bad value, so that no cluster ever starts
+        name = draw(st.sampled_from(poisoned))
+        options[name] = draw(st.sampled_from(DASK_ARGS[command][name][1]))
+    state = draw(st.sampled_from(FOLDER_STATES))
+    overwrite = draw(st.booleans())
+    return command, target, options, state, overwrite
+
+
+@settings(max_examples=200, suppress_health_check=list(HealthCheck), deadline=None)
+@given(case=dask_command_lines())
+def test_every_bad_tune_or_sweep_command_line_is_refused_before_any_folder_is_touched(
+    dask_files, tmp_path_factory, case
+):
+    """200 tune and sweep command lines, each with at least one bad file, option or value: exit 2 with a
+    message, no traceback, and the output folder as it was (an absent one not made), whatever its state."""
+    command, target, options, state, overwrite = case
+    tmp = tmp_path_factory.mktemp("dask")
+    out = tmp / "out"
+    _prepare(out, state, dask_files)
+    before = _snapshot(out)
+    argv = [command, str(dask_files[target]), "--out", str(out), "--quiet"]
+    for name, value in options.items():
+        argv += [name] if value is None else [name, value]
+    if overwrite:
+        argv.append("--overwrite")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main(argv)
+        except SystemExit as exc:  # argparse: a value of the wrong type
+            code = exc.code
+    text = err.getvalue()
+    assert code == 2, (argv, code, text)
+    assert "Traceback" not in text and "error" in text, (argv, text)
+    assert _snapshot(out) == before and out.exists() == (state != "absent"), (argv, state)
+
+
 # ---- signals at random moments of real work --------------------------------------------------------------
 def _signal_cases():
     rng = random.Random(2026)
@@ -273,7 +371,15 @@ def _own_session(argv: list[str], out: Path, tmpdir: Path, cwd: Path) -> subproc
 
 
 def _rows(log: Path) -> list[dict]:
-    return [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
+    """The log's rows; a last line that SIGKILL cut short is no row (the next resume mends it)."""
+    lines = log.read_text().splitlines() if log.exists() else []
+    rows = []
+    for i, line in enumerate(lines):
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            assert i == len(lines) - 1, f"{log}: line {i + 1} of {len(lines)} is not whole"
+    return rows
 
 
 def _wait_for_a_new_row(proc: subprocess.Popen, log: Path, before: int, timeout: float = 180.0) -> None:
@@ -305,22 +411,32 @@ def _dask_commands(tmp: Path, stop: float, ssd: Path) -> dict:
     sweep.write_text(
         f'base = "{base.name}"\nmode = "grid"\nmetrics = ["rms_acceleration"]\n\n'
         '[[axis]]\nname = "mass"\nparameter = "plant.m_s0"\n'
-        "values = [450.0, 500.0, 550.0, 600.0, 650.0, 700.0]\n"
+        f"values = [{', '.join(f'{450.0 + 10 * i}' for i in range(SIGNALS_PER_COMMAND + 4))}]\n"
     )
+    budget = str(SIGNALS_PER_COMMAND + 4)
     return {
         "sweep": (["sweep", str(sweep)], "cases.jsonl"),
-        "tune": (["tune", str(base), "--params", "k1,omegaG", "--budget", "8"], "evaluations.jsonl"),
+        "tune": (["tune", str(base), "--params", "k1,omegaG", "--budget", budget], "evaluations.jsonl"),
     }
+
+
+#: signals sent to one sweep and to one tuning, each followed by a resume (#24: at least 20)
+SIGNALS_PER_COMMAND = 20
+#: what a terminal, a service manager or an out-of-memory killer sends: the first three stop at a safe point,
+#: SIGKILL at once (a resume takes the dead command's folder over)
+KILLS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGINT, signal.SIGKILL)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("command", ["sweep", "tune"])
-def test_ctrl_c_of_a_sweep_or_tuning_loses_doubles_and_fails_nothing(tmp_path, own_fmus, command):
-    """Ctrl-C (SIGINT to the whole process group, workers included) at three seeded random moments, each
-    followed by a resume into the same folder, then a last resume to the end: exit 130 (or 0 if the work was
-    done first), the folder marked, no row of a case it interrupted, and in the end every evaluation of an
-    uninterrupted run exactly once, with the same result. Once, the workers died of the terminal's SIGINT
-    and their cases were recorded as failed (a tuning read them back as score 1000)."""
+def test_signals_to_a_sweep_or_tuning_lose_double_and_fail_nothing(tmp_path, own_fmus, command):
+    """20 signals to the whole process group, workers included (SIGINT, SIGTERM, SIGHUP and SIGKILL in
+    turn), each at a seeded random moment after the command made progress and each followed by a resume
+    into the same folder, then a last resume to the end: exit 128 + n (or 0 if the work was done first; -9
+    for SIGKILL), the folder marked (a killed one says running and is taken over), no row of a case it
+    interrupted, and in the end every evaluation of an uninterrupted run exactly once, with the same result.
+    Once, the workers died of the terminal's SIGINT and their cases were recorded as failed (a tuning read
+    them back as score 1000)."""
     base_argv, log_name = _dask_commands(tmp_path, 0.5 if command == "sweep" else 0.2, own_fmus)[command]
     argv = [*base_argv, "--workers", "2", "--quiet"]
     whole = tmp_path / "whole"
@@ -328,19 +444,24 @@ def test_ctrl_c_of_a_sweep_or_tuning_loses_doubles_and_fails_nothing(tmp_path, o
     out = tmp_path / "stopped"
     log = out / log_name
     rng = random.Random(f"ctrl-c {command}")
-    for k in range(3):
+    for k in range(SIGNALS_PER_COMMAND):
+        signum = KILLS[k % len(KILLS)]
         proc = _own_session(argv, out, tmp_path / f"tmp{k}", tmp_path)
         _wait_for_a_new_row(proc, log, len(_rows(log)))
         time.sleep(rng.uniform(0.0, 1.0))
         with contextlib.suppress(ProcessLookupError):  # it may have ended first
-            os.killpg(proc.pid, signal.SIGINT)
+            os.killpg(proc.pid, signum)
         _, err = proc.communicate(timeout=300)
-        where = f"{command}, Ctrl-C {k}: exit {proc.returncode}\n{err[-3000:]}"
-        assert proc.returncode in (0, 130), where
-        assert "Traceback" not in err, where
-        assert not (out / LOCK).exists(), where
+        where = f"{command}, {signal.Signals(signum).name} {k}: exit {proc.returncode}\n{err[-3000:]}"
         run = json.loads((out / "metadata.json").read_text())["run"]
-        assert run["command"] == command and run["status"] in ("interrupted", "complete"), where
+        if signum == signal.SIGKILL:
+            assert proc.returncode in (0, -signal.SIGKILL), where
+            assert run["command"] == command, where
+        else:
+            assert proc.returncode in (0, 128 + signum), where
+            assert "Traceback" not in err, where
+            assert not (out / LOCK).exists(), where
+            assert run["command"] == command and run["status"] in ("interrupted", "complete"), where
         if proc.returncode == 0:
             assert run["status"] == "complete", where
         rows = _rows(log)
