@@ -12,6 +12,14 @@ from .engine.errors import EXIT_FAILED, ScenarioError
 from .engine.runfolder import STOP, check_writable
 
 
+def _checked(path):
+    """The scenario file at ``path``, every problem of the file and against its FMUs listed at once (exit 2
+    before any work): the first thing each command that runs a scenario does."""
+    from .studies import cosim
+
+    return cosim.check_scenario(path)[0]
+
+
 def cmd_build(args) -> int:
     from .. import workflows
 
@@ -56,7 +64,7 @@ def default_out(name: str) -> Path:
 def cmd_run(args) -> int:
     from .. import workflows
 
-    sc = workflows.load(args.scenario)
+    sc = _checked(args.scenario)
     out = Path(args.out) if args.out else default_out(sc.name)
     result = workflows.run(sc, out=out, overwrite=args.overwrite, progress=Progress(sc.name, not args.quiet))
     if not args.quiet:
@@ -83,7 +91,7 @@ def kernels_line(metadata: dict) -> str:
 def cmd_reference(args) -> int:
     from .. import workflows
 
-    sc = workflows.load(args.scenario)
+    sc = _checked(args.scenario)
     out = Path(args.out) if args.out else default_out(f"{sc.name}-reference")
     if not (0 < args.rtol < 1):  # (method and integrator are argparse choices)
         raise ScenarioError("--rtol", [f"{args.rtol!r}: must be a relative tolerance in (0, 1)"])
@@ -128,7 +136,7 @@ def cmd_regress(args) -> int:
     from .. import workflows
     from .studies import regress
 
-    sc = workflows.load(args.scenario)
+    sc = _checked(args.scenario)
     steps = workflows.check_steps(args.steps.split(","), "--steps") if args.steps else None
     if args.horizon is not None and not (0 < args.horizon < math.inf):
         raise ScenarioError("--horizon", [f"{args.horizon!r}: must be a positive number of seconds"])
@@ -155,7 +163,7 @@ def cmd_compare(args) -> int:
     from .. import workflows
     from .studies import compare
 
-    sc = workflows.load(args.scenario)
+    sc = _checked(args.scenario)
     variants = args.variants.split(",") if args.variants else None
     out = Path(args.out) if args.out else default_out(f"{sc.name}-compare")
     if args.readme and not Path(args.readme).is_file():

@@ -134,6 +134,21 @@ def test_check_lists_the_file_s_problems_and_its_names_against_the_fmus_together
     assert f"{path}: 9 problem(s)" in err, err
 
 
+@pytest.mark.parametrize("command", ["run", "reference", "regress", "compare"])
+def test_every_command_that_runs_a_scenario_lists_all_its_problems_at_once(tmp_path, capsys, command):
+    """``check`` listed them all, but ``run``, ``reference``, ``regress`` and ``compare`` showed the file's
+    own first and the names it gets wrong against the FMUs one fix later."""
+    from pneucosim.orchestrator.cli import main
+
+    path = _scenario(tmp_path, '[master]\nstep = 0\n[parameters.controller]\nnosuch = 1\n'
+                     '[output]\nvariables = ["plant.nosuch"]\n')  # fmt: skip
+    out = tmp_path / "out"
+    assert main([command, str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: 3 problem(s)" in err and "plant.nosuch" in err and "'nosuch'" in err, err
+    assert not out.exists()
+
+
 def test_a_threshold_on_no_output_is_refused(tmp_path):
     from pneucosim.orchestrator.studies import cosim
 
