@@ -286,6 +286,23 @@ def _rms_before(result, t: float, signal: str = "plant.zddot_s") -> float:
     return float((x @ x / result.signals["time"].size) ** 0.5)
 
 
+def _adaptation(label: str) -> dict:
+    """One row of docs/tuning.md's adaptation study (orchestrator/studies/adaptation.py), by horizon:
+    ``adaptation("paper-sine-tuned")[30.0]["guard_on"]["live"]``."""
+    from pneucosim.orchestrator.studies import adaptation
+
+    name, gains = adaptation.SCENARIOS[label]
+    return adaptation.measure(name, ROOT, gains=gains)
+
+
+@functools.cache
+def _start_cost() -> dict:
+    """The paper scenario's start with the valve held (``adaptation.start``): ``start_cost()["at u_L"]["t0"]``."""
+    from pneucosim.orchestrator.studies import adaptation
+
+    return adaptation.start("paper-sine", ROOT)
+
+
 def _sweep(name: str):
     """A shipped sweep file as loaded: ``len(sweep("sweep-mass-road").cases())``."""
     from pneucosim.orchestrator.studies import sweep
@@ -313,6 +330,8 @@ NAMESPACE = {
     "lqr_gains": _lqr_gains,
     "chatter_hz": _chatter_hz,
     "start": _start,
+    "start_cost": _start_cost,
+    "adaptation": _adaptation,
     "vs_ref": _vs_ref,
     "abs": abs,
     "max": max,

@@ -169,3 +169,25 @@ def test_every_generated_error_table_has_its_block():
     for page, names in doc_tables.pages(ROOT).items():
         for name in names:
             assert doc_tables.block(name).search(page.read_text()), f"{page.name}: no block {name}"
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_the_adaptation_and_start_tables_are_current():
+    """docs/tuning.md's adaptation study (live against frozen, |theta_G| against pure leakage, the guard over
+    10 s and 30 s) and the start with the valve held: orchestrator/studies/adaptation.py."""
+    from pneucosim.orchestrator.studies import adaptation
+
+    page = ROOT / adaptation.PAGE
+    text = page.read_text()
+    assert adaptation.render(text, adaptation.tables(ROOT)) == text, (
+        "run: python -m pneucosim.orchestrator.studies.adaptation"
+    )
+
+
+def test_every_adaptation_table_has_its_block():
+    from pneucosim.orchestrator.studies import adaptation
+
+    text = (ROOT / adaptation.PAGE).read_text()
+    for name in ("adaptation-rms", "adaptation-theta", "start-cost"):
+        assert adaptation.block(name).search(text), f"{adaptation.PAGE}: no block {name}"
