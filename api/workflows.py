@@ -31,7 +31,8 @@ def load(scenario, **changes) -> Scenario:
         A scenario TOML file (``scenarios/paper-sine.toml``), or a ``Scenario`` to change.
     **changes
         ``Scenario`` fields to change: ``stop_time``, ``step``, ``output_interval``, ``algorithm``,
-        ``extrapolation``, ``record``, ...; ``parameters`` is merged per component.
+        ``extrapolation``, ``record``, ...; ``parameters`` is merged per component, ``limits`` (the
+        physical limits' settings, ``{"strict": True}`` among them) into the file's ``[limits]``.
 
     Returns
     -------
@@ -62,6 +63,8 @@ def load(scenario, **changes) -> Scenario:
                 raise ScenarioError(sc.path, [f"parameters[{component!r}] = {values!r}: must be a dict"])
             merged.setdefault(component, {}).update(values)
         changes = {**changes, "parameters": merged}
+    if isinstance(changes.get("limits"), dict):
+        changes = {**changes, "limits": {**sc.limits, **changes["limits"]}}
     return sc.with_changes(**changes)
 
 
@@ -180,7 +183,7 @@ def metrics_of(run_) -> dict:
     """A run's ``metrics.json``: ``studies.metrics.compute`` of its signals, its completion and events."""
     from .orchestrator.studies import metrics
 
-    m = metrics.compute(run_.signals)
+    m = metrics.compute(run_.signals, limits=run_.metadata.get("limits"))
     # a metric the run is too short for (``..._after_2s`` of a 1 s run) is NaN: None in JSON, strict JSON
     m = {k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in m.items()}
     m["complete"] = run_.complete

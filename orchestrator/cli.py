@@ -46,6 +46,12 @@ def _one_scenario(sub) -> None:
     p.add_argument("--out", help="output folder, new or empty (default runs/<scenario>-<timestamp>/)")
     _overwrite(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="physical-limit events (wheel lift-off, travel beyond a stop, bellow pressure out of range) "
+        "fail the run (exit 1, results kept), as [limits] strict = true does",
+    )
     p.set_defaults(func=_command("commands", "cmd_run"))
 
     p = sub.add_parser(

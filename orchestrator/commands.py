@@ -65,6 +65,8 @@ def cmd_run(args) -> int:
     from .. import workflows
 
     sc = _checked(args.scenario)
+    if args.strict:
+        sc = workflows.load(sc, limits={"strict": True})
     out = Path(args.out) if args.out else default_out(sc.name)
     result = workflows.run(sc, out=out, overwrite=args.overwrite, progress=Progress(sc.name, not args.quiet))
     if not args.quiet:
@@ -72,7 +74,10 @@ def cmd_run(args) -> int:
             f"wrote {out / 'results.csv'}, {out / 'metrics.json'}, {out / 'metadata.json'}, {out / 'report.md'}"
         )
         print(f"kernels: {kernels_line(result.metadata)}")
-    if not result.complete:
+    if not result.complete and result.metadata.get("run", {}).get("failed_on"):
+        print(f"pneucosim: run failed: {result.error}", file=sys.stderr)
+        print(f"pneucosim: the whole run's results are in {out}", file=sys.stderr)
+    elif not result.complete:
         print(f"pneucosim: run incomplete: {result.error}", file=sys.stderr)
         print(f"pneucosim: results up to the failure are in {out}", file=sys.stderr)
     if STOP.requested:

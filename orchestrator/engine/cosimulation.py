@@ -25,7 +25,7 @@ from .algorithms import ALGORITHMS
 from .domain import GENERIC, Domain, versions
 from .errors import CosimError
 from .fmi import FmuSlave
-from .loading import load_system
+from .loading import load_system, models
 from .recorder import Recorder
 from .runfolder import STOP, write_json
 from .scenario import Scenario
@@ -50,6 +50,23 @@ def fault_event(exc: CosimError | None, error: str | None) -> dict | None:
     if error:
         return {"event": "interrupted", "message": error}
     return None
+
+
+def strict_failure(found: list[dict], strict: bool) -> tuple[str, dict] | None:
+    """Under ``strict``: the limit events ``found`` made faults (``"severity": "fault"``), and ``(error,
+    first)``: the error of the run that fails on the first of them, and that event; None where the run does
+    not fail on them."""
+    if not (strict and found):
+        return None
+    for e in found:
+        e["severity"] = "fault"
+    first = min(found, key=lambda e: e.get("first_time", float("inf")))
+    where = f" at t = {first['first_time']:.9g} s" if "first_time" in first else ""
+    error = (
+        f"limit event {first['event']}{where} in {first.get('instance', '?')} (the scenario is strict: "
+        f"limit events are faults): {first.get('note', '')}"
+    )
+    return error, first
 
 
 @dataclass
@@ -227,6 +244,7 @@ def simulate(
     (and may adjust) the algorithm before it runs: tests and instrumentation.
     """
     system, mds, params = load_system(scenario, domain=domain, build=build)
+    limits = domain.limits(scenario.limits, models(system, mds), params)[0]
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -234,6 +252,8 @@ def simulate(
         write_json(out_dir / "metadata.json", {"run": {"command": "run", "complete": False, "status": "running",
                                                        "pid": os.getpid()}})  # fmt: skip
     meta = _metadata(scenario, system, mds, params, domain)
+    if limits:
+        meta["limits"] = {**limits, "strict": scenario.strict}
     # a signal stops any run at its next communication point, whoever called it (runfolder.STOP)
     stop = _either(stop, STOP)
     t_wall = time.perf_counter()
@@ -271,7 +291,7 @@ def simulate(
         if cosim is not None:
             cosim.close()
     return _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, steps_done,
-                   failure, abort)  # fmt: skip
+                   failure, abort, limits)  # fmt: skip
 
 
 def _recorder(scenario: Scenario, cosim: Cosimulation, out_dir, every: int, n_rows: int) -> Recorder:
@@ -279,10 +299,10 @@ def _recorder(scenario: Scenario, cosim: Cosimulation, out_dir, every: int, n_ro
     return Recorder(out_dir / "results.csv" if out_dir else None, list(scenario.record), slots, every, n_rows)
 
 
-def _finish(
-    scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, steps_done, failure, abort
-):
-    """The run's metadata and events written, the result returned (or the signal raised on)."""
+def _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, steps_done, failure, abort,
+            limits=None):  # fmt: skip
+    """The run's metadata and events written, the result returned (or the signal raised on). A strict
+    scenario's run with limit events fails on the first of them (its results whole, for the diagnosis)."""
     interrupted = abort is not None or (not complete and stop is not None and stop())
     meta["run"] = {
         "command": "run",
@@ -300,7 +320,12 @@ def _finish(
         raise abort
     signals = recorder.result() if recorder else {"time": np.zeros(0)}
     fault = fault_event(failure, None if complete else error)
-    meta["events"] = domain.events(signals) + ([fault] if fault else [])
+    found = domain.limit_events(signals, limits) if limits else []
+    strict = strict_failure(found, scenario.strict)
+    if strict and complete:
+        complete, error = False, strict[0]
+        meta["run"].update(complete=False, status="failed", error=error, failed_on=strict[1]["event"])
+    meta["events"] = domain.events(signals) + found + ([fault] if fault else [])
     if out_dir is not None:
         write_json(out_dir / "metadata.json", meta)
     return RunResult(scenario, signals, meta, out_dir, complete, error)

@@ -49,6 +49,19 @@ class Domain:
         """Events read from a run's recorded outputs (the fault is the engine's own)."""
         return []
 
+    def limits(self, settings: dict, models: dict, params: dict) -> tuple[dict, list[str]]:
+        """``(limits, problems)``: the effective settings of the limit events (physical limits of the models,
+        read from recorded outputs; ``{}``: none) from a scenario's ``[limits]`` table ``settings``, and
+        what is wrong with it. ``models``: instance -> model name; ``params``: instance -> effective
+        parameters. ``strict`` is the engine's; this domain knows no other setting."""
+        return {}, [f"limits.{k}: unknown key (these models have no limits; allowed: strict)"
+                    for k in settings if k != "strict"]  # fmt: skip
+
+    def limit_events(self, signals, limits: dict) -> list[dict]:
+        """The limit events of a run's recorded outputs under ``limits`` (``Domain.limits``'s), each a typed
+        record with ``"severity": "warning"`` (a strict scenario makes them faults)."""
+        return []
+
     def system_hint(self) -> str:
         """Appended to the message about FMUs an SSD names but that are not there: where the system that has
         them is (``""``: nothing known)."""

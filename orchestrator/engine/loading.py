@@ -71,6 +71,11 @@ def _references(scenario: Scenario, system, mds: dict, problems: list) -> None:
             )
 
 
+def models(system, mds: dict) -> dict:
+    """Instance -> model name."""
+    return {c.name: mds[c.name].modelName for c in system.components}
+
+
 def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = True):
     """Read the scenario's system, let the domain prepare its FMUs (``build``), check everything against
     the FMUs. Returns ``(system, model_descriptions, parameters)`` with the effective parameters per
@@ -100,6 +105,7 @@ def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = T
     except ScenarioError as exc:  # listed with the scenario's own below, not instead of them
         system_problems = exc.problems
     params = _parameters(scenario, system, mds, domain, problems)
+    problems += domain.limits(scenario.limits, models(system, mds), params)[1]
     _references(scenario, system, mds, problems)
     if system_problems and not problems:
         raise ScenarioError(system.path, system_problems)

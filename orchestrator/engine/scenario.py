@@ -13,6 +13,9 @@
     [output]       interval = 1e-3 [s], variables = ["plant.z_s", ...]
     [regress]      steps = [...] [s], horizon = 2.0 [s], thresholds = { "plant.z_s" = 1e-3, ... } (max errors)
     [parameters.<component>]  <parameter> = <value>    (on top of the SSD's bindings)
+    [limits]       strict = false | true, <setting> = <value>  (the domain's limit events, read from the
+                   recorded outputs: warnings, or with strict = true faults that fail the run; the domain
+                   names and checks the settings)
 
 Parsed once into a frozen ``Scenario``; every problem in the file is reported together, each naming the key,
 its value and what is allowed.
@@ -113,6 +116,8 @@ class Scenario:
     regress_horizon: float | None = _key("regress.horizon", None)
     #: "component.variable" -> max abs error
     thresholds: dict = _key("regress.thresholds", factory=dict)
+    #: the domain's limit settings (``Domain.limits`` checks them) and ``strict``: limit events are faults
+    limits: dict = _key("limits", factory=dict)
 
     def __post_init__(self):
         problems = self.problems()
@@ -122,6 +127,11 @@ class Scenario:
     @property
     def n_steps(self) -> int:
         return round((self.stop_time - self.start_time) / self.step)
+
+    @property
+    def strict(self) -> bool:
+        """Limit events are faults: the run fails on them (``[limits] strict = true``)."""
+        return self.limits.get("strict", False) is True
 
     def with_changes(self, **changes) -> Scenario:
         """A copy with ``changes``, validated like a file."""
@@ -180,6 +190,10 @@ def _value_problems(sc: Scenario) -> list[str]:
             problems.append(f"{_toml(name)} = {getattr(sc, name)!r}: must be one of {', '.join(allowed)}")
     if not sc.record or not all(isinstance(v, str) and v.count(".") == 1 for v in sc.record):
         problems.append(f'output.variables = {sc.record!r}: must be a non-empty list of "component.variable"')
+    if not isinstance(sc.limits, dict):
+        problems.append(f"limits = {sc.limits!r}: must be a table of settings")
+    elif not isinstance(sc.limits.get("strict", False), bool):
+        problems.append(f"limits.strict = {sc.limits['strict']!r}: must be true or false")
     return problems
 
 

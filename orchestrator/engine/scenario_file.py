@@ -191,6 +191,11 @@ def from_dict(data: dict, path: Path) -> Scenario:
     _master(tables["master"], problems, kw)
     _output_and_regress(tables["output"], tables["regress"], problems, kw)
     kw["parameters"] = _parameters(data, problems)
+    limits = data.get("limits", {})
+    if isinstance(limits, dict):
+        kw["limits"] = dict(limits)  # the domain checks its settings (Domain.limits), the engine ``strict``
+    else:
+        problems.append(f"limits = {limits!r}: must be a table of settings")
     try:  # the scenario as a whole (timing, compatible options): checked by Scenario itself
         sc = Scenario(path=path, **identity, **kw)
     except ScenarioError as exc:

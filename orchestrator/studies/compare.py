@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ..engine.runfolder import checkpoint
 from ..engine.scenario import Scenario
-from . import cosim, metrics, report
+from . import cosim, limits, metrics, report
 
 #: the paper's five (its claims are about these)
 PAPER_VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
@@ -43,6 +43,7 @@ COLUMNS = (
     ("max_abs_applied_voltage", "{:.2f}"),
     ("settling_time", "{:.2f}"),
     ("ppf_violations", "{}"),
+    ("limit_events", "{}"),  # the physical limits reached: each with its count of recorded samples
 )
 
 
@@ -61,7 +62,7 @@ def variant_scenario(sc: Scenario, variant: str, controller: str = "controller")
 def _metrics(run) -> dict:
     """``metrics.compute``'s, the maxima after 2 s, and what the table needs to say "never" and give the
     counts' fractions (``end_time``, ``count_totals``)."""
-    m = metrics.compute(run.signals)
+    m = metrics.compute(run.signals, limits=run.metadata.get("limits"))
     t = run.signals["time"]
     after = t >= 2.0
     if "plant.RSD" in run.signals and after.any():
@@ -166,6 +167,8 @@ def flagged(result: dict) -> list[str]:
 
 
 def _cell(m: dict, key: str, fmt: str) -> str:
+    if key == "limit_events":
+        return limits.cell(m)
     v = m.get(key)
     if key == "settling_time":
         v = metrics.settled(v, m.get("end_time"))
@@ -193,7 +196,10 @@ def conventions() -> str:
     """What the tables' signs, counts and "never" mean, stated once above them."""
     return (
         f"{metrics.REDUCTION_RULE}. {report.settling_rule()} PPF violations [count]: in brackets, the count's "
-        "fraction of the controller's RK4 sub-steps (co-simulation) or of the output intervals (reference)."
+        "fraction of the controller's RK4 sub-steps (co-simulation) or of the output intervals (reference). "
+        "Limits reached [count]: the recorded samples with the wheel lifted off (RTF >= 1), beyond the bump "
+        "or rebound stop or with the bellow pressure out of range (docs/troubleshooting.md), and their "
+        "fraction; warnings, not faults, unless the scenario is strict."
     )
 
 

@@ -1,6 +1,7 @@
 """pneucosim's co-simulation runs: the generic engine (``engine/cosimulation.py``) with what pneucosim knows of its own
 FMUs handed in as its ``Domain``: their parameter classes and Table 2's per-variant defaults (validated
-before anything loads), the build before a run, the controller's event counters, the kernels' versions.
+before anything loads), the build before a run, the controller's event counters, the quarter car's physical
+limits (``limits.py``), the kernels' versions.
 
 ``simulate`` and ``load_system`` are the engine's with that domain; ``RunResult``, ``Cosimulation`` and
 ``make_algorithm`` are the engine's own.
@@ -17,6 +18,7 @@ from ..engine import domain, recorder
 from ..engine.cosimulation import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
 from ..engine.scenario import Scenario
 from ..engine.system import SystemDescription
+from . import limits as _limits
 from . import models
 
 #: the controller's counters (any instance's) -> the event they name
@@ -76,6 +78,13 @@ class PneucosimDomain(domain.Domain):
                     }
                 )
         return out
+
+    def limits(self, settings, models, params):
+        """The quarter car's physical limits (``limits.settings``): stops, pressure range, lift-off."""
+        return _limits.settings(settings, models, params)
+
+    def limit_events(self, signals, limits):
+        return _limits.events(signals, limits)
 
     def system_hint(self):
         from ...fmus import builder

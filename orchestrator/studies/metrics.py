@@ -10,6 +10,10 @@ high-pass at f1 = 0.4 Hz and low-pass at f2 = 100 Hz, Q = 1/sqrt(2)), an acceler
 
 The weighted RMS applies the filter to the recorded acceleration (bilinear transform at the recording rate).
 
+With the run's physical limits (``metadata.json``'s ``limits``: ``limits.py``), the counts of recorded
+samples beyond each (wheel lift-off, bump and rebound stop, bellow pressure low and high) and the extremes
+of travel and pressure come too, reduced block by block like the maxima.
+
 ``METRICS`` says how every report shows a metric: its label, its unit and whether a reduction against the
 passive car means anything; ``reduction`` and ``REDUCTION_RULE`` are the one sign convention of every table.
 """
@@ -54,6 +58,16 @@ NAMES = (
     "ppf_violations_sampled",
     "samples",
     "duration",
+    # with the run's limits (``compute(..., limits=...)``)
+    "lift_off_samples",
+    "bump_stop_samples",
+    "rebound_stop_samples",
+    "pressure_low_samples",
+    "pressure_high_samples",
+    "max_compression",
+    "max_extension",
+    "min_bellow_pressure",
+    "max_bellow_pressure",
 )
 
 
@@ -92,6 +106,18 @@ METRICS = {
     "ppf_violations": Metric("PPF bound broken", "PPF violations", "count"),
     "guard_active": Metric("theta_G guard active", "theta_G guard active", "count"),
     "ppf_violations_sampled": Metric("samples outside the PPF bounds", "samples outside PPF", "count"),
+    "lift_off_samples": Metric("samples with the wheel lifted off (RTF >= 1)", "lift-off", "count"),
+    "bump_stop_samples": Metric("samples compressed beyond the bump stop", "beyond bump stop", "count"),
+    "rebound_stop_samples": Metric(
+        "samples extended beyond the rebound stop", "beyond rebound stop", "count"
+    ),
+    "pressure_low_samples": Metric("samples with the bellow pressure below P_min", "P < P_min", "count"),
+    "pressure_high_samples": Metric("samples with the bellow pressure above P_max", "P > P_max", "count"),
+    "max_compression": Metric("max compression from ride height (z_u - z_s)", "max compression", "m"),
+    "max_extension": Metric("max extension from ride height (z_s - z_u)", "max extension", "m"),
+    "min_bellow_pressure": Metric("min absolute bellow pressure", "min P", "Pa"),
+    "max_bellow_pressure": Metric("max absolute bellow pressure", "max P", "Pa"),
+    "limit_events": Metric("physical limits reached (recorded samples)", "limits reached", "count"),
     "samples": Metric("recorded samples", "samples", "count"),
     "duration": Metric("recorded duration", "duration", "s"),
     "reduction_vs_passive": Metric(
@@ -226,13 +252,14 @@ _MAX_ABS = (("plant.RSD", "max_abs_rsd"), ("plant.RTF", "max_rtf"), ("controller
 _COUNTERS = (("controller.ppf_violations", "ppf_violations"), ("controller.guard_active", "guard_active"))
 
 
-def compute(signals, *, transient: float = 2.0, settle_band: float = SETTLE_BAND) -> dict:
+def compute(signals, *, transient: float = 2.0, settle_band: float = SETTLE_BAND, limits=None) -> dict:
     """Metrics of one run (None where the signal was not recorded or the run is empty). ``signals``: a dict
-    of arrays, or a ``ResultsFile`` (engine/recorder.py), read a block of rows at a time."""
+    of arrays, or a ``ResultsFile`` (engine/recorder.py), read a block of rows at a time. ``limits``: the
+    run's physical limits (``metadata["limits"]``), whose counts and extremes then come too."""
     from ..engine.recorder import blocks
 
-    stream = Stream(transient=transient, settle_band=settle_band)
-    for block in blocks(signals, SIGNALS):
+    stream = Stream(transient=transient, settle_band=settle_band, limits=limits)
+    for block in blocks(signals, stream.names):
         stream.feed(block)
     return stream.result()
 
@@ -242,10 +269,16 @@ class Stream:
     ``result``), bit for bit what ``compute`` gives of the whole arrays: the RMS of acceleration, command and
     applied voltage keep their whole signals (numpy's sum depends on the array), the maxima, counts, settling
     time and span reduce as they come. Each block is a dict ``{name: array}`` with the same names, ``"time"``
-    among them. ``samples``, ``first_time`` and ``last_time`` say what has come so far."""
+    among them. ``samples``, ``first_time`` and ``last_time`` say what has come so far. With ``limits``
+    (``metadata["limits"]``) a ``limits.Counter`` counts the physical limits too; ``names``: the signals
+    to feed."""
 
-    def __init__(self, *, transient: float = 2.0, settle_band: float = SETTLE_BAND):
+    def __init__(self, *, transient: float = 2.0, settle_band: float = SETTLE_BAND, limits=None):
+        from .limits import Counter
+
         self.transient, self.settle_band = transient, settle_band
+        self._limits = Counter(limits) if limits else None
+        self.names = tuple(dict.fromkeys(SIGNALS + (self._limits.names if self._limits else ())))
         self.samples = 0
         self.first_time = self.last_time = None  #: numpy scalars, as the arrays hold them
         self._second_time = None
@@ -296,6 +329,8 @@ class Stream:
         )
         if e1 is not None and lo is not None and hi is not None:
             self._sampled += int(np.count_nonzero((e1 <= lo) | (e1 >= hi)))
+        if self._limits is not None:
+            self._limits.feed(block)
 
     def _array(self, parts: list) -> np.ndarray:
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
@@ -334,6 +369,8 @@ class Stream:
                 out[key] = int(self._last[n])
         if has("controller.e1") and has("controller.ppf_lower") and has("controller.ppf_upper"):
             out["ppf_violations_sampled"] = self._sampled
+        if self._limits is not None:
+            out.update(self._limits.metrics())
         out["samples"] = int(self.samples)
         out["duration"] = float(self.last_time - self.first_time)
         return out

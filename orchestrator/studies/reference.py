@@ -3,7 +3,8 @@
 It calls the same pure functions the FMUs call (``fmus.plant.rhs``, ``fmus.valve``, ``fmus.road.Road``,
 ``controller.core.continuous``): one source of truth for every equation. Unlike the co-simulation, nothing
 is held over a step: the valve sees the controller's command and the controller sees the measurement
-continuously. Output has the co-simulation's names and format (``results.csv``, the same metrics).
+continuously. Output has the co-simulation's names and format (``results.csv``, the same metrics), and its
+metadata the same physical-limit events (``limits.py``; a strict scenario fails on them as a run does).
 
 Default solver: ``DOP853`` (explicit 8th order) with ``rtol = 1e-10`` and absolute tolerances scaled per
 state (1e-12 m, 1e-11 m/s, 1e-4 Pa, 1e-10 for controller states), ``max_step`` = the output interval. The
@@ -23,8 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from ...fmus import road  # noqa: F401 (reference.road: the road parameters, for callers)
+from ..engine.cosimulation import strict_failure
 from ..engine.runfolder import write_json
 from ..engine.scenario import Scenario
+from . import limits as _limits
 from .closed_loop import ROLES, ClosedLoop, Stopped, build  # noqa: F401 (this module's interface)
 from .cosim import RunResult, versions
 
@@ -101,6 +104,8 @@ def simulate(
 
     loop = build(scenario)
     names = list(scenario.record)
+    limits = _limits.of(scenario.limits, loop.pp, loop.vp, loop.roles["plant"])
+    counter = _limits.Counter(limits)
     rows = len(_t_eval(scenario))
     if keep is None:
         keep = out_dir is None or rows * (len(names) + 1) * 8 <= recorder.MEMORY_LIMIT
@@ -124,6 +129,7 @@ def simulate(
             if csv is not None:
                 csv.write(recorder.csv_rows(np.column_stack([np.asarray(block[n], dtype=float)
                                                              for n in ["time", *names]])))  # fmt: skip
+            counter.feed(block)
             if observe is not None:
                 observe(block)
             if keep:
@@ -146,6 +152,10 @@ def simulate(
     else:
         signals = {}
     del parts
+    found = counter.events()
+    strict = strict_failure(found, scenario.strict)
+    if strict and error is None:
+        error = strict[0]
     meta = {
         "scenario": {"name": scenario.name, "file": str(scenario.path)},
         "reference": {
@@ -163,7 +173,10 @@ def simulate(
             "status": "complete" if error is None else "failed",
             "error": error,
             "wall_time": wall,
+            **({"failed_on": strict[1]["event"]} if strict and error == strict[0] else {}),
         },
+        "limits": limits.as_dict(),
+        "events": found,
         "versions": versions(),
     }
     result = RunResult(scenario, signals, meta, out_dir, error is None, error)

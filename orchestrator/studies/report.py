@@ -158,9 +158,10 @@ def count_totals(result, loop=None, span_=None) -> dict:
     ``span_``: ``span(result.signals)``, if known.
     """
     from ...fmus.integrators import substeps
+    from .limits import COUNT_KEYS
 
     n, first, last = span_ if span_ is not None else span(result.signals)
-    out = {"ppf_violations_sampled": (n, "samples")} if n else {}
+    out = {k: (n, "samples") for k in ("ppf_violations_sampled", *COUNT_KEYS)} if n else {}
     if n < 2:
         return out
     meta, sc = result.metadata, result.scenario
@@ -190,13 +191,13 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
         return None, "No passive baseline: the monolithic reference does not know this system."
     if loop.g.variant == "passive":
         return None, "This run is the passive car: no passive baseline beside it."
-    if not result.complete:
+    if not result.complete and not result.metadata.get("run", {}).get("failed_on"):  # (a strict limit: whole)
         return None, "No passive baseline: the run is incomplete (a baseline would cover another span)."
     from ..engine.runfolder import STOP
 
     # a signal during the baseline ends the baseline, not the report: the command exits 128 + n after it;
     # its outputs stream into the metrics, a block of rows at a time (none kept: flat in the run's length)
-    stream = _metrics.Stream()
+    stream = _metrics.Stream(limits=result.metadata.get("limits"))
     run = reference.simulate(compare.variant_scenario(result.scenario, "passive", loop.roles["controller"]),
                              stop=STOP, keep=False, observe=stream.feed)  # fmt: skip
     if STOP.requested:
@@ -210,7 +211,9 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
         f'Passive baseline: the same scenario with the controller variant "passive", solved by the monolithic '
         f"reference ({r['integrator']} {r['method']}, rtol {r['rtol']:g}), not co-simulated."
     )
-    if not run.complete:
+    if not run.complete and run.metadata["run"].get("failed_on"):  # strict: its results are whole
+        source += f" The passive car reaches a physical limit too: {run.metadata['run']['failed_on']}."
+    elif not run.complete:
         source += f" **The baseline is incomplete**: {run.error}"
     return m, source
 
@@ -265,7 +268,12 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
     out_dir = Path(out_dir)
     meta = result.metadata
     lines = [f"# {result.scenario.name}", "", result.scenario.description or "", ""]
-    if not result.complete:
+    if not result.complete and meta.get("run", {}).get("failed_on"):
+        lines += [
+            f"**FAILED ON A PHYSICAL LIMIT** (strict; the results cover the whole run) — {result.error}",
+            "",
+        ]
+    elif not result.complete:
         lines += [f"**INCOMPLETE RUN** — {result.error}", ""]
     if "master" in meta:
         m = meta["master"]
@@ -288,6 +296,8 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
     totals = count_totals(result, loop, span_)
     lines += metrics_table(metrics, totals, end_time, passive)
     lines += ["", _settling_note(metrics.get("settling_time"), end_time)]
+    if meta.get("limits"):
+        lines += ["", limits_note(meta["limits"], meta.get("events", []))]
     if meta.get("events"):
         lines += ["", "Events:", ""] + [_event_line(e, totals) for e in meta["events"]]
     lines.append("")
@@ -316,17 +326,42 @@ def _settling_note(raw, end_time) -> str:
     return note
 
 
+def limits_note(limits: dict, events: list) -> str:
+    """The physical limits the run was judged by (``limits.py``), and whether it reached any."""
+    from .limits import EVENTS
+
+    def value(k, unit, scale=1.0):
+        v = limits.get(k)
+        return "off" if v is None else f"{v / scale:.4g} {unit}"
+
+    reached = [e["event"] for e in events if e.get("event") in EVENTS]
+    kind = (
+        "faults: the scenario is strict" if limits.get("strict") else "warnings; `strict` makes them faults"
+    )
+    return (
+        f"Physical limits ({kind}): wheel lift-off at RTF >= 1, bump stop {value('bump_stop', 'm')} and "
+        f"rebound stop {value('rebound_stop', 'm')} of travel from ride height, bellow pressure from "
+        f"{value('P_min', 'bar', 1e5)} to {value('P_max', 'bar', 1e5)}: "
+        + (f"**reached**: {', '.join(reached)} (events below)." if reached else "none reached.")
+    )
+
+
 def _event_line(e: dict, totals: dict) -> str:
-    """One event of the run's metadata; a controller counter's count with its fraction, as in the table."""
+    """One event of the run's metadata; a count with its fraction, as in the table: a controller counter's
+    of its sub-steps, a physical limit's of the recorded samples (the event says how many)."""
     from .cosim import _COUNTERS  # (metric, event) pairs: the counters behind the controller's events
 
     key = {event: k for k, event in _COUNTERS}.get(e["event"])
     parts = []
     for k, v in e.items():
-        if k in ("event", "detail"):
+        if k in ("event", "detail", "samples"):
             continue
-        if k == "count" and key in totals:
+        if k == "count" and e.get("samples"):
+            v = f"{v} of {e['samples']} samples ({100.0 * v / e['samples']:.1f} %)"
+        elif k == "count" and key in totals:
             total, what = totals[key]
             v = f"{v} of {total} {what} ({100.0 * v / total:.1f} %)"
+        elif isinstance(v, float) and e.get("samples"):
+            v = f"{v:.6g}"
         parts.append(f"{k} {v}")
     return f"- **{e['event']}**: " + ", ".join(parts)

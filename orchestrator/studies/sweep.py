@@ -55,7 +55,7 @@ def run_case(p: dict, case: dict, axes: list, metric_names: list, stop_time) -> 
             params.setdefault(comp, {})[par] = case["values"][name]
         sc = sc.with_changes(parameters=params, **({"stop_time": stop_time} if stop_time else {}))
         result = cosim.simulate(sc, build=False)
-        m = metrics.compute(result.signals)
+        m = metrics.compute(result.signals, limits=result.metadata.get("limits"))
         for k in metric_names:
             row[k] = m.get(k)
         row["status"] = "ok" if result.complete else "incomplete"
