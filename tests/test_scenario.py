@@ -222,21 +222,26 @@ def test_a_sweep_of_too_many_cases_is_refused_at_once(tmp_path, mode, samples, g
     assert len(sweep_file.load(_sweep(tmp_path, "monte-carlo", 60_000)).cases()) == 60_000  # grid: ignored
 
 
-def test_one_sigterm_stops_check_of_a_sweep_of_many_samples(tmp_path):
-    """``check`` of a Monte Carlo file with a huge ``samples`` once ignored a single SIGTERM or Ctrl-C."""
+def test_one_sigterm_stops_check_of_a_sweep_of_many_samples(tmp_path, monkeypatch):
+    """``check`` of a Monte Carlo file with a huge ``samples`` once ignored a single SIGTERM or Ctrl-C: listing
+    its cases had no safe point. One signal, arrived while the cases are listed, ends ``check`` with 143.
+    (Deterministic: the signal is sent from inside the listing, not after a sleep that a fast machine
+    outruns.)"""
+    import os
     import signal
-    import subprocess
-    import sys
-    import time
+
+    from pneucosim.orchestrator.cli import main
+    from pneucosim.orchestrator.studies import sweep_file
 
     path = _sweep(tmp_path, "monte-carlo", 100_000)
-    proc = subprocess.Popen(
-        [str(Path(sys.executable).parent / "pneucosim"), "check", str(path)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    time.sleep(2.0)  # imported, and listing the cases (about 5 s in all)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=20)
-    assert proc.returncode == 143 and "interrupted by SIGTERM" in err, (proc.returncode, err)
+    real, sent = sweep_file.checkpoint, []
+
+    def checkpoint():  # the listing's safe point: the signal arrives while the cases are listed
+        if not sent:
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGTERM)
+        real()
+
+    monkeypatch.setattr(sweep_file, "checkpoint", checkpoint)
+    assert main(["check", str(path)]) == 143
+    assert sent
