@@ -171,17 +171,20 @@ def test_ctrl_c_stops_at_a_communication_point_and_keeps_results(tmp_path):
     import time
 
     out = tmp_path / "out"
+    long = tmp_path / "long.toml"  # 30 s: seconds of stepping left when the signal comes, on any machine
+    long.write_text(PAPER.read_text().replace('system = "paper-loop.ssd"', f'system = "{PAPER.parent}/paper-loop.ssd"')
+                    .replace("stop_time = 10.0", "stop_time = 30.0"))  # fmt: skip
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pneucosim.orchestrator.cli", "run", str(PAPER), "--out", str(out), "--quiet"],
+        [sys.executable, "-m", "pneucosim.orchestrator.cli", "run", str(long), "--out", str(out), "--quiet"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    for _ in range(200):  # wait until the stepping has started (the results file exists)
-        if (out / "results.csv").exists():
+    results = out / "results.csv"
+    for _ in range(1200):  # wait until the stepping has started (the recorder has written rows)
+        if results.exists() and results.stat().st_size > 100_000:
             break
         time.sleep(0.05)
-    time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
@@ -189,7 +192,7 @@ def test_ctrl_c_stops_at_a_communication_point_and_keeps_results(tmp_path):
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["run"]["complete"] is False
     res = read_csv(out / "results.csv")
-    assert 1 < len(res) < 10001
+    assert 1 < len(res) < 30001
 
 
 def test_compare_with_a_variant_that_stops_is_a_comparison_and_says_so(tmp_path, capsys):
