@@ -89,6 +89,9 @@ class StopFlag:
         for s, old in self._old.items():
             signal.signal(s, old)
         self._old = {}
+        # the request belonged to the work this activation held: left set, it would stop every later run
+        # of this process at its first communication point (a library user's, or a test's after ``main``)
+        self.signum = None
 
     def ignore_from_now(self) -> None:
         """The work is over: a later signal changes nothing, so leaving restores "ignore", not the default
