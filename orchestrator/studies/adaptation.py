@@ -44,6 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import doc_tables
+
 ROOT = Path(__file__).resolve().parents[2]
 PAGE = "docs/tuning.md"
 #: row label -> (scenario, the scenario whose controller parameters it runs with, None: its own)
@@ -268,17 +270,12 @@ def tables(root: Path = ROOT) -> dict[str, str]:
 
 
 def block(name: str) -> re.Pattern:
-    return re.compile(rf"(<!-- {re.escape(name)}:begin -->\n).*?(<!-- {re.escape(name)}:end -->)", re.S)
+    return doc_tables.block(name, prefix="")
 
 
 def render(text: str, tables: dict[str, str]) -> str:
     """``text`` with each block of ``tables`` (name -> table) replaced."""
-    for name, table in tables.items():
-        pattern = block(name)
-        if not pattern.search(text):
-            raise ValueError(f"no <!-- {name}:begin --> ... <!-- {name}:end --> block")
-        text = pattern.sub(lambda m, t=table: m.group(1) + t + "\n" + m.group(2), text)
-    return text
+    return doc_tables.render(text, tables, prefix="")
 
 
 def main(argv=None) -> int:

@@ -33,10 +33,10 @@ TABLES = {
 }
 
 
-def block(name: str) -> re.Pattern:
-    return re.compile(
-        rf"(<!-- regress:{re.escape(name)}:begin -->\n).*?(<!-- regress:{re.escape(name)}:end -->)", re.S
-    )
+def block(name: str, prefix: str = "regress:") -> re.Pattern:
+    """The ``<!-- PREFIXNAME:begin -->`` ... ``<!-- PREFIXNAME:end -->`` block of a generated table."""
+    tag = re.escape(prefix + name)
+    return re.compile(rf"(<!-- {tag}:begin -->\n).*?(<!-- {tag}:end -->)", re.S)
 
 
 def measure(name: str, root: Path = ROOT) -> str:
@@ -53,12 +53,13 @@ def measure(name: str, root: Path = ROOT) -> str:
     return regress.table(regress.regress(sc, steps), wall=False)
 
 
-def render(text: str, tables: dict[str, str]) -> str:
-    """``text`` with each block of ``tables`` (name -> table) replaced."""
+def render(text: str, tables: dict[str, str], prefix: str = "regress:") -> str:
+    """``text`` with each block of ``tables`` (name -> table) replaced (every generated page uses this:
+    ``studies/adaptation.py`` too, with its own prefix)."""
     for name, table in tables.items():
-        pattern = block(name)
+        pattern = block(name, prefix)
         if not pattern.search(text):
-            raise ValueError(f"no <!-- regress:{name}:begin --> ... <!-- regress:{name}:end --> block")
+            raise ValueError(f"no <!-- {prefix}{name}:begin --> ... <!-- {prefix}{name}:end --> block")
         text = pattern.sub(lambda m, t=table: m.group(1) + t + "\n" + m.group(2), text)
     return text
 
