@@ -37,14 +37,18 @@ def _leave_at_once(signum, frame) -> None:
     _os._exit(128 + signum)
 
 
-# The console script ``pneucosim`` imports this package first: from here on no signal of its start-up gives
-# a traceback (orchestrator/cli.py takes over). Imported by anything else, the package changes nothing.
+# The console script ``pneucosim-cli`` imports this package first: from here on no signal of its start-up
+# gives a traceback (orchestrator/cli.py takes over). The launcher ``pneucosim`` (orchestrator/bin/) starts it
+# with these signals blocked, so that one sent while the interpreter started waits for this handler: unblocked
+# here, it ends the command at once. Imported by anything else, the package changes nothing.
 if _os.path.basename(getattr(_sys.modules.get("__main__"), "__file__", None) or "") in (
-    "pneucosim",
-    "pneucosim.exe",
+    "pneucosim-cli",
+    "pneucosim-cli.exe",
 ) or getattr(_sys, "orig_argv", [])[1:3] == ["-m", "pneucosim.orchestrator.cli"]:  # or ``python -m``
     for _s in _SIGNALS:
         _signal.signal(_s, _leave_at_once)
+    if hasattr(_signal, "pthread_sigmask"):  # (not on Windows)
+        _signal.pthread_sigmask(_signal.SIG_UNBLOCK, _SIGNALS)
 
 #: public name -> the module (of this package) that defines it
 _EXPORTS = {

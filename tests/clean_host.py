@@ -45,10 +45,15 @@ class Host:
 
     def python_run(self, args: list[str], *, cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
         """``python -I ARGS`` in this host, with none of this process's Python environment variables."""
+        return self.command_run(str(self.python), ["-I", *args], cwd=cwd, timeout=timeout)
+
+    def command_run(self, command: str, args: list[str], *, cwd: Path, timeout: float = 600):
+        """The command ``command`` of this host's ``bin/`` (or a path) with ``args``, in the same environment."""
         env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON") and k != "VIRTUAL_ENV"}
         return subprocess.run(
-            [str(self.python), "-I", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
-        )
+            [str(self.python.parent / command), *args], cwd=cwd, env=env, capture_output=True, text=True,
+            timeout=timeout,
+        )  # fmt: skip
 
 
 def _pins(packages: tuple[str, ...]) -> str:
@@ -104,7 +109,7 @@ def _create(folder: Path, python: Path, packages: tuple[str, ...]) -> None:
 
 def _source_digest() -> str:
     h = hashlib.sha256()
-    for d in ("fmus", "controller", "orchestrator"):
+    for d in ("api", "fmus", "controller", "orchestrator"):
         for p in sorted((ROOT / d).rglob("*")):
             if p.is_file() and "__pycache__" not in p.parts and "build" not in p.relative_to(ROOT).parts:
                 h.update(p.relative_to(ROOT).as_posix().encode() + p.read_bytes())

@@ -246,7 +246,8 @@ def test_controller_alone_from_a_recorded_csv_reproduces_the_closed_loop(fmpy_ho
 @pytest.mark.parametrize("version", ["3.12", "3.13"])
 def test_paper_loop_is_bit_identical_on_other_cpython_minors(version, paper_run, tmp_path):
     """``pip install .`` under another CPython minor, then ``pneucosim run`` of the paper scenario: the same
-    ``results.csv``, byte for byte, as this interpreter's."""
+    ``results.csv``, byte for byte, as this interpreter's. The command is the installed launcher, as a user
+    types it (the wheel carries it as a script beside the console script ``pneucosim-cli``)."""
     python = clean_host.interpreter(version)
     if python is None:
         pytest.skip(f"no CPython {version} on this machine")
@@ -255,9 +256,7 @@ def test_paper_loop_is_bit_identical_on_other_cpython_minors(version, paper_run,
     packages = ("numpy", "scipy", "fmpy", "pythonfmu", "matplotlib", "dask[distributed]")
     host = clean_host.make(f"project{version}", packages, python=python, project=True)
     out = tmp_path / "run"
-    proc = host.python_run(
-        ["-m", "pneucosim.orchestrator.cli", "run", str(PAPER), "--out", str(out), "--quiet"], cwd=tmp_path
-    )
+    proc = host.command_run("pneucosim", ["run", str(PAPER), "--out", str(out), "--quiet"], cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (out / "results.csv").read_bytes() == (paper_run / "results.csv").read_bytes()
 

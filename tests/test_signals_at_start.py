@@ -1,13 +1,13 @@
 """A Ctrl-C at any moment from the process's start, imports included, ends ``pneucosim`` with 130 and one
 line, never a traceback (#26).
 
-The console script takes the signals over from the first line of the package ``pneucosim``
-(``api/__init__.py``) until the command holds them (``orchestrator/cli.py``). What comes before that line is
-the interpreter's own start-up (``site`` and the script's first import statement), where a SIGINT is
-Python's: until Python installs its handler the process dies of the signal (the shell's 130), after it
-Python prints its own traceback from ``<frozen site>``. The test draws its moments over the whole command,
-start-up included, and tells the two apart: a traceback with a line of pneucosim's own code is a failure; one
-from the interpreter's start-up alone is counted and shown (docs/troubleshooting.md says so).
+``pneucosim`` is a sh launcher (orchestrator/bin/pneucosim) that execs the console script ``pneucosim-cli``
+with SIGHUP, SIGINT and SIGTERM blocked; the package's first line (``api/__init__.py``) installs its handler and
+unblocks them, and the command holds them from ``orchestrator/cli.py`` on. A signal of the interpreter's own
+start-up (``site`` and the script's first import statement) therefore waits for pneucosim's handler. Before
+the launcher execs, the shell dies of the signal (the shell's 130, ``-2`` here), printing nothing. The test
+draws its moments over the whole command, start-up included. Where ``env`` cannot block signals (coreutils
+before 9.0, BSD), the interpreter's start-up is Python's: a traceback from it alone is then counted and shown.
 """
 
 from __future__ import annotations
@@ -90,3 +90,29 @@ def test_ctrl_c_at_random_moments_from_the_start_exits_130_without_a_traceback(t
             assert all(line.startswith("pneucosim") for line in err.strip().splitlines()), where
     print(f"\n{TRIES} signals: {len(startup)} in the interpreter's start-up, {len(finished)} after the end")
     assert len(finished) <= TRIES // 5, "the moments should fall inside the commands"
+    if _env_blocks_signals():  # the launcher holds the start-up's signals back: none may reach Python's
+        assert not startup, f"{len(startup)} tracebacks of the interpreter's start-up, at {startup} s"
+
+
+def _env_blocks_signals() -> bool:
+    """Whether this machine's ``env`` has ``--block-signal`` (GNU coreutils 9.0 and later), as the launcher asks."""
+    return subprocess.run(["env", "--block-signal=INT", "true"], capture_output=True).returncode == 0
+
+
+def test_the_launcher_blocks_the_signals_until_the_package_holds_them(tmp_path):
+    """The mask the Python command starts with, and the one it runs with once the package is imported."""
+    if not _env_blocks_signals():
+        pytest.skip("this env has no --block-signal (GNU coreutils 9.0): the launcher starts unblocked")
+    probe = tmp_path / "pneucosim-cli"  # beside a copy of the launcher, in place of the console script
+    probe.write_text(f"#!{sys.executable}\n"
+                     "import signal, sys\n"
+                     "before = sorted(map(int, signal.pthread_sigmask(signal.SIG_BLOCK, [])))\n"
+                     "import pneucosim\n"
+                     "after = sorted(map(int, signal.pthread_sigmask(signal.SIG_BLOCK, [])))\n"
+                     "print(before, after, signal.getsignal(signal.SIGINT) is pneucosim._leave_at_once)\n")  # fmt: skip
+    probe.chmod(0o755)
+    launcher = tmp_path / "pneucosim"
+    launcher.write_bytes((ROOT / "orchestrator" / "bin" / "pneucosim").read_bytes())
+    launcher.chmod(0o755)
+    out = subprocess.run([str(launcher)], capture_output=True, text=True, check=True).stdout
+    assert out == "[1, 2, 15] [] True\n", out
