@@ -204,8 +204,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .engine import scenario
-    from .studies import cosim, tune
+    from .studies import cosim, sweep_file, tune
 
     if tune.is_tuning_file(args.scenario):  # [[param]] tables: a tuning file, checked as `tune` checks it
         t = tune.load(args.scenario)
@@ -214,7 +213,7 @@ def cmd_check(args) -> int:
             f"{t.budget} evaluations)"
         )
         return 0
-    if scenario.is_sweep_file(args.scenario):
+    if sweep_file.is_sweep_file(args.scenario):
         from .studies import sweep as sw
 
         sweep = sw.load(args.scenario)

@@ -127,9 +127,9 @@ def cmd_tune(args) -> int:
 
 
 def _names_a_base(path) -> bool:
-    from .engine import scenario
+    from .studies.sweep_file import is_sweep_file
 
-    return scenario.is_sweep_file(path)
+    return is_sweep_file(path)
 
 
 def _scheduler_lost(exc: SchedulerLost, what: str, log: Path, items: str) -> int:

@@ -260,15 +260,6 @@ def _is_multiple(a: float, b: float) -> bool:
     return k >= 1 and abs(a - k * b) <= 1e-9 * max(abs(a), 1e-300)
 
 
-def is_sweep_file(path) -> bool:
-    """True if ``path`` reads as a sweep file (it names a ``base`` scenario) rather than a scenario."""
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        return False
-    return "base" in data and "system" not in data
-
-
 def load(path) -> Scenario:
     """Read and validate a scenario file; raise ``ScenarioError`` listing every problem."""
     path = Path(path)

@@ -237,6 +237,15 @@ def _axis(i: int, a, names: set, problems: list):
     return None if values is None else Axis(name, comp, par, values=values)
 
 
+def is_sweep_file(path) -> bool:
+    """True if ``path`` reads as a sweep file (it names a ``base`` scenario) rather than a scenario."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+    return "base" in data and "system" not in data
+
+
 def load(path) -> Sweep:
     """Read and validate a sweep file; raise ``ScenarioError`` listing every problem."""
     path = Path(path)
