@@ -24,8 +24,6 @@ from .validation import ParameterError, StateError, check_fields, param, require
 
 #: state names, in order
 STATES = ("z_s", "zdot_s", "z_u", "zdot_u", "P")
-#: input names, in order
-INPUTS = ("mdot", "z_r", "zdot_r")
 #: output names, in order (``outputs`` returns them in this order)
 OUTPUTS = STATES + ("zddot_s", "x5", "F_air", "F_t", "RSD", "RTF", "m_s", "L")
 
@@ -159,7 +157,7 @@ def check_state(t: float, x, p: PlantParams) -> None:
 
 
 def rhs(t: float, x, u, p: PlantParams) -> list[float]:
-    """State derivative ``dx/dt`` [SI]; ``x`` = STATES, ``u`` = INPUTS."""
+    """State derivative ``dx/dt`` [SI]; ``x`` = STATES, ``u`` = (mdot, z_r, zdot_r)."""
     z_s, v_s, z_u, v_u, P = x[0], x[1], x[2], x[3], x[4]
     mdot, z_r, zdot_r = u[0], u[1], u[2]
     L = p.z_as0 + z_s - z_u

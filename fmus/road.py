@@ -27,8 +27,6 @@ KINDS = ("sine", "bump", "iso8608", "flat")
 ISO8608_GD0 = {c: 16e-6 * 4**i for i, c in enumerate("ABCDEFGH")}
 ISO8608_N0 = 0.1  #: reference spatial frequency [cycle/m]
 
-OUTPUTS = ("z_r", "zdot_r")
-
 
 @dataclass(frozen=True)
 class RoadParams:

@@ -105,18 +105,6 @@ def require(problems: list[str], condition: bool, message: str) -> None:
         problems.append(message)
 
 
-def check_inputs(names: tuple[str, ...], values) -> None:
-    """Raise ``InputError`` naming the first input that is NaN or infinite."""
-    for name, value in zip(names, values):
-        if not math.isfinite(value):
-            raise InputError(f"input {name} = {value!r} is not finite")
-
-
 def param(default, doc: str):
     """A dataclass field with its documentation (``"what [unit]"``), used for FMU variable descriptions."""
     return dataclasses.field(default=default, metadata={"doc": doc})
-
-
-def field_doc(cls, name: str) -> str:
-    """The documentation string of a field declared with ``param``."""
-    return next(f for f in dataclasses.fields(cls) if f.name == name).metadata.get("doc", name)

@@ -19,7 +19,6 @@ from .validation import ParameterError, check_fields, param, require
 
 _SQRT_PI = math.sqrt(math.pi)
 
-INPUTS = ("u", "P")
 OUTPUTS = ("mdot", "u_applied", "u_dz")
 
 
