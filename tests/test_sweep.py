@@ -33,6 +33,13 @@ values = ["passive", "backstepping"]
 """
 
 
+def _serial(sweep) -> list[dict]:
+    """The same cases in this process, one after another: the reference for the distributed run."""
+    axes = [(a.name, a.component, a.parameter) for a in sweep.axes]
+    p = sw.payload(sweep)
+    return [sw.run_case(p, c, axes, list(sweep.metrics), sweep.stop_time) for c in sweep.cases()]
+
+
 def test_distributed_sweep_equals_serial_records_failures_and_resumes(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(SWEEP)
@@ -43,7 +50,7 @@ def test_distributed_sweep_equals_serial_records_failures_and_resumes(tmp_path):
     failed = [r for r in rows if r["status"] == "failed"]
     assert len(failed) == 2 and all("PlantParams.m_s0 = -1.0: must be > 0" in r["error"] for r in failed)
     assert all(r["status"] == "ok" for r in rows if r["mass"] != -1.0)
-    serial = {r["case"]: r for r in sw.run_serial(sweep)}
+    serial = {r["case"]: r for r in _serial(sweep)}
     for r in rows:
         for m in sweep.metrics:
             assert r.get(m) == serial[r["case"]].get(m), (r, serial[r["case"]])  # bit-identical in a worker

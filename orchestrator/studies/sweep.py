@@ -70,14 +70,6 @@ def _axes(sweep: Sweep) -> list:
     return [(a.name, a.component, a.parameter) for a in sweep.axes]
 
 
-def run_serial(sweep: Sweep, cases=None) -> list[dict]:
-    """The same cases in this process, one after another (the reference for the distributed run)."""
-    p = payload(sweep)
-    return [
-        run_case(p, c, _axes(sweep), list(sweep.metrics), sweep.stop_time) for c in (cases or sweep.cases())
-    ]
-
-
 def check_axes(sweep: Sweep) -> None:
     """Every axis names a component of the base scenario's system and a parameter of that FMU: refused
     (``ScenarioError``, exit 2) before any case starts, rather than as every case failing."""
