@@ -1,5 +1,5 @@
-"""A scenario file's tables read and checked, section by section (``from_dict``); ``scenario.load`` reads the
-file. Every problem of the file is collected, then the scenario as a whole checks itself (timing, the
+"""A scenario file's tables read and checked, section by section, into a ``Scenario`` (``from_dict``);
+``scenario.load`` reads the file. Every problem of the file is collected, then the scenario as a whole checks itself (timing, the
 algorithm's compatibility rules)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 
 from .errors import ScenarioError
-from .scenario import (
+from .scenario_spec import (
     ADAPTIVE_KEYS,
     ALGORITHMS,
     EXCHANGES,
