@@ -106,9 +106,9 @@ def cmd_reference(args) -> int:
         sc, out=out, overwrite=args.overwrite, method=args.method, rtol=args.rtol, integrator=args.integrator
     )
     if args.baseline:
-        from .studies import baseline
+        from .studies import regression_baseline
 
-        changed = baseline.write(result, result.metrics, Path(args.baseline))
+        changed = regression_baseline.write(result, result.metrics, Path(args.baseline))
         for path in changed:
             print(f"wrote baseline {path}")
         if not changed:

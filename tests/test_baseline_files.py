@@ -9,7 +9,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
-from pneucosim.orchestrator.studies import baseline
+from pneucosim.orchestrator.studies import regression_baseline
 
 from benchmarks import tables
 
@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _result(wall_time: float) -> SimpleNamespace:
     t = np.arange(0.0, 0.1 + 1e-12, 1e-3)
-    signals = {"time": t, **{name: np.sin(t * (k + 1)) for k, name in enumerate(baseline.SIGNALS)}}
+    signals = {"time": t, **{name: np.sin(t * (k + 1)) for k, name in enumerate(regression_baseline.SIGNALS)}}
     reference = {"method": "DOP853", "integrator": "pneucosim kernels", "rtol": 1e-10, "rhs_calls": 1234}
     return SimpleNamespace(
         signals=signals,
@@ -29,26 +29,26 @@ def _result(wall_time: float) -> SimpleNamespace:
 
 def test_a_baseline_written_twice_with_another_wall_time_is_byte_identical(tmp_path):
     metrics = {"rms_acceleration": 1.25, "complete": True, "events": []}
-    first = baseline.write(_result(0.25), metrics, tmp_path)
+    first = regression_baseline.write(_result(0.25), metrics, tmp_path)
     assert sorted(p.name for p in first) == ["paper-sine-reference-metrics.json", "paper-sine-reference.csv"]
     before = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in first}
-    assert baseline.write(_result(7.5), metrics, tmp_path) == []
+    assert regression_baseline.write(_result(7.5), metrics, tmp_path) == []
     assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in first} == before  # not even rewritten
     assert (
         "wall_time"
         not in json.loads((tmp_path / "paper-sine-reference-metrics.json").read_text())["reference"]
     )
     # a result that moved is written, and only its file
-    changed = baseline.write(_result(0.1), {**metrics, "rms_acceleration": 1.5}, tmp_path)
+    changed = regression_baseline.write(_result(0.1), {**metrics, "rms_acceleration": 1.5}, tmp_path)
     assert [p.name for p in changed] == ["paper-sine-reference-metrics.json"]
-    signals, meta = baseline.read(tmp_path, "paper-sine")
+    signals, meta = regression_baseline.read(tmp_path, "paper-sine")
     assert meta["metrics"]["rms_acceleration"] == 1.5
     np.testing.assert_array_equal(signals["time"], _result(0).signals["time"][::10])
 
 
 def test_the_committed_baseline_holds_no_wall_time():
     meta = json.loads((ROOT / "tests" / "data" / "paper-sine-reference-metrics.json").read_text())
-    assert not set(baseline.NOT_RESULTS) & set(meta["reference"])
+    assert not set(regression_baseline.NOT_RESULTS) & set(meta["reference"])
 
 
 def test_record_takes_a_benchmark_run_only_where_its_figures_change(tmp_path):

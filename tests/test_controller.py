@@ -12,7 +12,7 @@ from pneucosim.controller import baselines, command_filter, fuzzy, observer, ppf
 from pneucosim.fmus.integrators import rk4
 from pneucosim.fmus.validation import ParameterError
 
-from tests import closed_loop
+from tests import plain_loop
 
 G = ctl.ControllerGains()
 
@@ -137,7 +137,7 @@ def test_invalid_gains_are_named(kwargs, fragment):
 
 @pytest.mark.parametrize("variant", ctl.VARIANTS)
 def test_closed_loop_every_variant_runs_10s_finite(variant):
-    rec, state = closed_loop.run(variant, 10.0)
+    rec, state = plain_loop.run(variant, 10.0)
     for name, values in rec.items():
         assert np.all(np.isfinite(values)), name
     if variant in ("proposed", "back_ppf"):

@@ -9,7 +9,7 @@ from fmpy.validation import validate_fmu
 from pneucosim import controller as ctl
 from pneucosim.orchestrator.engine.fmi import FmuSlave
 
-from tests import closed_loop
+from tests import plain_loop
 
 pytestmark = pytest.mark.integration
 H = 1e-3
@@ -21,7 +21,7 @@ def test_controller_fmu_validates(fmu_dir):
 
 @pytest.mark.parametrize("variant", ["proposed", "back_cfc"])
 def test_recorded_input_reproduces_in_process_command(fmu_dir, variant):
-    rec, _ = closed_loop.run("passive", 1.0)  # a z_s record with transient and road response
+    rec, _ = plain_loop.run("passive", 1.0)  # a z_s record with transient and road response
     z = rec["z_s"]
     signal = np.zeros(len(z), dtype=[("time", float), ("z_s", float)])
     signal["time"], signal["z_s"] = rec["t"], z

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from pneucosim.orchestrator.cli import main
 from pneucosim.orchestrator.engine import scenario
-from pneucosim.orchestrator.studies import baseline, reference, regress
+from pneucosim.orchestrator.studies import reference, regress, regression_baseline
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -112,10 +112,10 @@ def test_committed_baseline_still_holds():
 
     sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
     result = reference.simulate(sc)
-    stored, meta = baseline.read(ROOT / "tests" / "data", sc.name)
-    every = round(baseline.PERIOD / sc.output_interval)
+    stored, meta = regression_baseline.read(ROOT / "tests" / "data", sc.name)
+    every = round(regression_baseline.PERIOD / sc.output_interval)
     np.testing.assert_array_equal(result.signals["time"][::every], stored["time"])
-    for name, tol in zip(baseline.SIGNALS, (1e-7, 1e-4, 0.1, 1e-2)):
+    for name, tol in zip(regression_baseline.SIGNALS, (1e-7, 1e-4, 0.1, 1e-2)):
         np.testing.assert_allclose(
             result.signals[name][::every], stored[name], rtol=0, atol=tol, err_msg=name
         )
