@@ -32,6 +32,8 @@ class Algorithm:
 
     name = "abstract"
     fixed_step = True
+    #: whether the "connection-order" exchange (``exchange_plan``) is honoured
+    connection_order = False
 
     @classmethod
     def from_scenario(cls, sc, slaves: list[SlaveIO]):
@@ -48,7 +50,7 @@ class Algorithm:
         """What of the scenario's master options this algorithm cannot honour."""
         problems, single_rate = [], not sc.rates
         if sc.exchange == "connection-order" and (
-            cls.name != "jacobi" or not single_rate or sc.extrapolate or sc.extrapolation != "zoh"
+            not cls.connection_order or not single_rate or sc.extrapolate or sc.extrapolation != "zoh"
         ):
             problems.append(
                 "master.exchange = 'connection-order': only for single-rate \"jacobi\" with zero-order hold"
@@ -157,6 +159,7 @@ class Jacobi(Algorithm):
     """
 
     name = "jacobi"
+    connection_order = True
 
     def _step_impl(self, n, t, h):
         slaves = self.slaves
