@@ -6,13 +6,29 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pneucosim.fmus.builder import build_script
 from pneucosim.orchestrator.cli import main
-from pneucosim.orchestrator.engine import scenario
+from pneucosim.orchestrator.engine import algorithms, cosimulation, scenario
+from pneucosim.orchestrator.engine.adaptive import AdaptiveJacobi
+from pneucosim.orchestrator.engine.master import Algorithm
 from pneucosim.orchestrator.studies import cosim, reference
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
 REC = ("plant.z_s", "plant.P", "controller.u", "valve.mdot")
+
+
+def _seen(monkeypatch) -> list:
+    """The algorithms the engine builds from here on, in order."""
+    made = []
+
+    def make(sc, cs):
+        made.append(built := make_algorithm(sc, cs))
+        return built
+
+    make_algorithm = cosimulation.make_algorithm
+    monkeypatch.setattr(cosimulation, "make_algorithm", make)
+    return made
 
 
 def _load(name, **changes):
@@ -63,9 +79,9 @@ def test_linear_extrapolation_raises_the_order_from_one_to_two(variant):
         assert all(lo <= o <= hi for o in orders), (ext, errs, orders)
 
 
-def test_rollback_restores_every_fmu_exactly():
-    """An adaptive run with rejections forced at chosen attempts equals a straight replay of its accepted
-    steps: what a rejected step did to every FMU (the controller's 51 states included) is undone exactly."""
+def test_rollback_restores_every_fmu_exactly(monkeypatch):
+    """An adaptive run with rejections equals a straight replay of its accepted steps: what a rejected step
+    did to every FMU (the controller's 51 states included) is undone exactly."""
     sc = _load(
         "paper-sine",
         stop_time=0.2,
@@ -75,23 +91,71 @@ def test_rollback_restores_every_fmu_exactly():
         record=REC,
         adaptive={"rtol": 1e-2, "atol": 1e-5, "h_min": 1e-5, "h_max": 2e-3, "safety": 0.9},
     )
-    seen = {}
+    made = _seen(monkeypatch)
+    first = cosim.simulate(sc)
+    alg = made[0][0]
+    rejected = [i for i, (*_, ok, _) in enumerate(alg.steps) if not ok]
+    assert first.complete and len(rejected) >= 4 and max(rejected) > 20  # not only the first steps'
+    accepted = [h_ns for *_, ok, h_ns in alg.steps if ok]
 
-    def force(alg):
-        alg.reject_hook = lambda attempt, err: attempt in (3, 10, 11, 40)
-        seen["alg"] = alg
+    class Replay(AdaptiveJacobi):
+        """The accepted steps, in order, in place of the step controller's."""
 
-    first = cosim.simulate(sc, hook=force)
-    alg = seen["alg"]
-    assert first.complete and sum(1 for *_, ok, _ in alg.steps if not ok) >= 4
-    schedule = alg.accepted_ns()
+        def _step_size(self):
+            return accepted[self.n]
 
-    def replay(a):
-        a.schedule = schedule
-
-    second = cosim.simulate(sc, hook=replay)
-    for name in REC:
+    monkeypatch.setitem(algorithms.ALGORITHMS, "adaptive", Replay)
+    second = cosim.simulate(sc)
+    assert all(ok for *_, ok, _ in made[1][0].steps) and made[1][0].n == len(accepted)
+    for name in ("time",) + REC:
         np.testing.assert_array_equal(second.signals[name], first.signals[name], err_msg=name)
+
+
+FAULT_SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="faults">
+  <ssd:System name="faults">
+    <ssd:Elements>
+      <ssd:Component name="road" source="{build}/RoadProfile.fmu"/>
+      <ssd:Component name="plant" source="{build}/PneumaticQuarterCar.fmu"/>
+      <ssd:Component name="fault" source="{fault}"/>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="road" startConnector="z_r" endElement="plant" endConnector="z_r"/>
+      <ssd:Connection startElement="road" startConnector="zdot_r" endElement="plant" endConnector="zdot_r"/>
+      <ssd:Connection startElement="fault" startConnector="mdot" endElement="plant" endConnector="mdot"/>
+      <ssd:Connection startElement="plant" startConnector="P" endElement="fault" endConnector="P"/>
+    </ssd:Connections>
+  </ssd:System>
+</ssd:SystemStructureDescription>
+"""
+
+
+def test_a_failed_adaptive_run_reports_the_time_it_reached(tmp_path):
+    """The fault FMU (with state, so the step can roll back) fails in ``fmi2DoStep`` from t = 50.3 ms on: the
+    run stands at the accepted point the failing step started from, and says so, between output rows."""
+    fault = build_script(
+        ROOT / "tests" / "fault_fmus" / "fault_injector_fmu.py",
+        tmp_path / "FaultInjector.fmu",
+        needsExecutionTool=False,
+        canGetAndSetFMUstate=True,
+    )
+    (tmp_path / "faults.ssd").write_text(
+        FAULT_SSD.format(build=(ROOT / "fmus" / "build").as_posix(), fault=fault.as_posix())
+    )
+    (tmp_path / "fault.toml").write_text("""system = "faults.ssd"
+experiment = { stop_time = 0.2 }
+master = { algorithm = "adaptive", step = 1e-3 }
+output = { interval = 4e-3, variables = ["plant.z_s", "fault.mdot"] }
+parameters.fault = { mode = "raise", at = 0.0503 }
+""")
+    run = cosim.simulate(scenario.load(tmp_path / "fault.toml"), out_dir=tmp_path / "out")
+    fault_event = run.metadata["events"][-1]
+    assert not run.complete and fault_event["call"] == "fmi2DoStep" and fault_event["instance"] == "fault"
+    until, t = run.metadata["run"]["simulated_until"], run.signals["time"]
+    assert until == fault_event["time"] and 0.0503 <= until < 0.0503 + 4e-3
+    assert t[-1] == 0.048 and t[-1] < until < t[-1] + 4e-3  # past the last output row, before the next
+    assert run.metadata["run"]["steps_done"] > len(t)  # accepted steps, several per output row
 
 
 def test_adaptive_run_records_its_steps_and_reaches_zoh_accuracy_with_fewer_steps(tmp_path):
@@ -130,20 +194,16 @@ adaptive = {{ rtol = -1, bogus = 2 }}
         assert fragment in err, err
 
 
-def test_extrapolation_for_all_signals_at_once_is_the_per_input_one_bit_for_bit():
+def test_extrapolation_for_all_signals_at_once_is_the_per_input_one_bit_for_bit(monkeypatch):
     """Where every input extrapolates alike, Jacobi evaluates the polynomial once for all signals
     (``Algorithm.extrapolated``): the same bits as the per-input path it replaces."""
     sc = _load("paper-sine", stop_time=2.0, extrapolation="linear", record=REC)
-    seen = []
-    fast = cosim.simulate(sc, hook=seen.append)
-
-    def per_input(algorithm):
-        algorithm._uniform_weights = lambda: None
-        seen.append(algorithm)
-
-    slow = cosim.simulate(sc, hook=per_input)
+    made = _seen(monkeypatch)
+    fast = cosim.simulate(sc)
+    monkeypatch.setattr(Algorithm, "_uniform_weights", lambda self: None)
+    slow = cosim.simulate(sc)
     assert fast.complete and slow.complete
-    assert seen[0].uniform is not None and seen[1].uniform is None
+    assert made[0][0].uniform is not None and made[1][0].uniform is None
     for name in REC:
         np.testing.assert_array_equal(fast.signals[name], slow.signals[name], err_msg=name)
     quadratic = cosim.simulate(sc.with_changes(extrapolation="quadratic"))

@@ -5,16 +5,16 @@ their polynomial extrapolation at the middle of the step, step all slaves (Jacob
 step's end, read the outputs, and compare them with their extrapolation from the previous points. The
 difference, scaled by ``atol + rtol*|y|``, estimates the local coupling error (its max over every connected
 signal). At most 1 the step is accepted; above, every FMU is restored (``fmi2SetFMUstate``) and the step
-retried smaller. The next step comes from a PI controller (Gustafsson) on the estimate of order
-``p = extrapolation order + 1``, between ``h_min`` and ``h_max``, and never steps over an output point.
-Time is counted in integer nanoseconds, each step a whole number of them.
+retried smaller (a non-finite estimate, from a NaN output, too). The next step comes from a PI controller
+(Gustafsson) on the estimate of order ``p = extrapolation order + 1``, between ``h_min`` and ``h_max``, and
+never steps over an output point. Time is counted in integer nanoseconds, each step a whole number of them.
+``step`` returns the accepted step, so that ``master.stepping_loop`` runs this algorithm as every other.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .errors import CosimError
 from .master import Algorithm
 
 
@@ -33,14 +33,15 @@ def _weights(order: int, nodes: tuple[float, float, float], s: float) -> tuple[f
 
 class AdaptiveJacobi(Algorithm):
     """Variable-step Jacobi with extrapolated inputs, local error estimate, rollback and PI step control.
-    The initial exchange is the fixed-step algorithms' (``Algorithm.initial_exchange``)."""
+    The initial exchange is the fixed-step algorithms' (``Algorithm.initial_exchange``); its outputs are
+    the first points of the extrapolation."""
 
     name = "adaptive"
     fixed_step = False
 
     @classmethod
     def from_scenario(cls, sc, slaves):
-        return cls(slaves, sc.start_time, sc.stop_time, sc.adaptive, h0=sc.step)
+        return cls(slaves, sc.start_time, sc.stop_time, sc.adaptive, h0=sc.step, interval=sc.output_interval)
 
     @classmethod
     def output_plan(cls, sc) -> tuple[int, int]:
@@ -67,10 +68,8 @@ class AdaptiveJacobi(Algorithm):
     #: the error control's options (``master.adaptive``) and their defaults
     OPTIONS = {"rtol": 1e-3, "atol": 1e-6, "h_min": 1e-5, "h_max": 4e-3, "safety": 0.9}
 
-    def run(self, sc, observers, *, stop=None, progress=None, names=None) -> tuple[bool, int]:
-        rows = self.run_to_end(sc.output_interval, observers, stop=stop, progress=progress, names=names)
-        complete = rows == self.output_plan(sc)[1] - 1
-        return complete, sc.n_steps if complete else round(rows * sc.output_interval / sc.step)
+    def end_ns(self, sc) -> int:
+        return self.stop_ns
 
     def write_log(self, out_dir) -> None:
         """``steps.csv``: every attempted step, accepted or not."""
@@ -78,7 +77,7 @@ class AdaptiveJacobi(Algorithm):
             f.write('"time","step","error_estimate","accepted"\n')
             f.writelines(f"{t!r},{h!r},{e!r},{int(ok)}\n" for t, h, e, ok, _ in self.steps)
 
-    def __init__(self, slaves, t0: float, stop: float, options: dict, *, h0: float):
+    def __init__(self, slaves, t0: float, stop: float, options: dict, *, h0: float, interval: float):
         super().__init__(slaves, t0, h0)
         self.stop_ns = round(stop * 1e9)
         self.opts = options
@@ -93,8 +92,26 @@ class AdaptiveJacobi(Algorithm):
         self.watch = np.unique(
             np.concatenate([s.src for s in slaves if len(s.src)] or [np.zeros(0, np.intp)])
         )
-        self.reject_hook = None  #: tests: callable(step number, error) -> True to force a rejection
-        self.schedule = None  #: tests: an exact list of step sizes [ns] to take, all accepted
+        self.t_ns = self.t0_ns  #: the communication point reached [ns]
+        self.out_ns = max(1, round(interval * 1e9))
+        self.next_out = self.t0_ns + self.out_ns  #: the next output point [ns]
+        self.k_out, self.at_output = 0, True  #: output points reached after the first; whether at one
+        #: the outputs at the two accepted points before ``t_ns``, their times [ns] (``t_ns`` first), how
+        #: many of them there are, and the last accepted error estimate
+        self.H1, self.H2 = self.Y.copy(), self.Y.copy()
+        self.t_hist, self.avail, self.err_prev = [self.t0_ns] * 3, 0, 1.0
+
+    def initial_exchange(self, sweeps: int | None = None, *, settle: bool = True):
+        super().initial_exchange(sweeps, settle=settle)
+        np.copyto(self.H1, self.Y)
+        np.copyto(self.H2, self.Y)
+
+    def now(self) -> float:
+        return self.t_ns / 1e9
+
+    def output_index(self) -> int | None:
+        """Observers see the output points only: the ``k``-th of them after the first."""
+        return self.k_out if self.at_output else None
 
     def _push(self, H1, H2, nodes, avail, s: float):
         for io in self.slaves:
@@ -108,21 +125,19 @@ class AdaptiveJacobi(Algorithm):
             io.u += W[:, 2] * H2[src]
             io.slave.set_real(io.in_vr, io.n_in, io.u, io.u_ptr)
 
-    def _step_size(self, t_ns: int, next_out: int, accepted: int) -> int:
-        """The next attempt's step [ns]: the schedule's, or the controller's, landing on the next output
-        point without a sliver of a step before it."""
-        if self.schedule is not None:
-            return self.schedule[accepted]
-        left = min(next_out, self.stop_ns) - t_ns
+    def _step_size(self) -> int:
+        """The next attempt's step [ns]: the controller's, landing on the next output point without a
+        sliver of a step before it."""
+        left = min(self.next_out, self.stop_ns) - self.t_ns
         h_ns = min(self.h_ns, left)
         if 0 < left - h_ns < h_ns // 2:  # never more than the controller asked for
             h_ns = (left + 1) // 2
         return h_ns
 
-    def _attempt(self, t_ns: int, h_ns: int, H1, H2, t_hist, avail: int, names):
+    def _attempt(self, h_ns: int):
         """One attempt from ``t_ns``: every state saved, inputs extrapolated, all slaves stepped, outputs
         read and compared with their extrapolation. ``(error estimate, t, h, Y at t_n, the saved states)``."""
-        Y = self.Y
+        Y, H1, H2, t_ns, t_hist, avail = self.Y, self.H1, self.H2, self.t_ns, self.t_hist, self.avail
         t, h = t_ns / 1e9, (t_ns + h_ns) / 1e9 - t_ns / 1e9
         nodes = (0.0, (t_hist[1] - t_ns) / 1e9, (t_hist[2] - t_ns) / 1e9)
         states = [io.slave.get_state() for io in self.slaves]
@@ -137,21 +152,17 @@ class AdaptiveJacobi(Algorithm):
             self._push(H1, H2, nodes, avail, h)
         for io in self.slaves:
             io.pull_outputs()
-        if names is not None and not np.isfinite(Y).all():
-            i = int(np.nonzero(~np.isfinite(Y))[0][0])
-            raise CosimError(names[i][0], "fmi2GetReal", t + h, f"non-finite output {names[i][1]}",
-                             code="non_finite_output", variable=names[i][1])  # fmt: skip
         w, opts = self.watch, self.opts
         scale = opts["atol"] + opts["rtol"] * np.maximum(np.abs(Y[w]), np.abs(Y_n[w]))
         err = float(np.max(np.abs(Y[w] - predicted[w]) / scale)) if len(w) else 0.0
         return err, t, h, Y_n, states
 
-    def _reject(self, states, Y_n, h_ns: int, err: float, forced: bool) -> None:
-        """Every FMU restored to ``t_n``; the next attempt smaller."""
+    def _reject(self, states, Y_n, h_ns: int, err: float) -> None:
+        """Every FMU restored to ``t_n``; the next attempt smaller (a fifth of it where ``err`` is NaN)."""
         for io, st in zip(self.slaves, states):
             io.slave.set_state(st)
         np.copyto(self.Y, Y_n)  # the restored states carry their inputs; the next attempt sets new ones
-        fac = 0.5 if forced else max(0.2, self.opts["safety"] * err ** (-1.0 / self.p))
+        fac = max(0.2, self.opts["safety"] * err ** (-1.0 / self.p))
         self.h_ns = max(self.h_min_ns, int(h_ns * min(fac, 0.9)))
 
     def _next_h(self, h_ns: int, err: float, err_prev: float) -> None:
@@ -162,54 +173,33 @@ class AdaptiveJacobi(Algorithm):
             fac = 2.0
         self.h_ns = min(self.h_max_ns, max(self.h_min_ns, int(h_ns * min(2.0, max(0.2, fac)))))
 
-    def run_to_end(self, interval: float, observers, *, stop=None, progress=None, names=None) -> int:
-        """Step to the stop time (or a stop), observing at every output point; the output points observed
-        after the first."""
-        Y = self.Y
-        H1, H2 = Y.copy(), Y.copy()
-        t_hist = [self.t0_ns, self.t0_ns, self.t0_ns]
-        out_ns = max(1, round(interval * 1e9))
-        t_ns, next_out = self.t0_ns, self.t0_ns + out_ns
-        for obs in observers:
-            obs.observe(0, t_ns / 1e9, Y)
-        k_obs, avail, accepted, err_prev, attempt = 0, 0, 0, 1.0, 0
-        total, reported = self.stop_ns - self.t0_ns, 0
-        while t_ns < self.stop_ns:
-            if stop is not None and stop():
-                return k_obs
-            h_ns = self._step_size(t_ns, next_out, accepted)
-            err, t, h, Y_n, states = self._attempt(t_ns, h_ns, H1, H2, t_hist, avail, names)
-            forced = self.reject_hook is not None and self.reject_hook(attempt, err)
-            attempt += 1
-            ok = self.schedule is not None or (not forced and (err <= 1.0 or h_ns <= self.h_min_ns))
+    def step(self) -> int:
+        """Attempts from ``t_ns`` until one is accepted, each rejected one rolled back: the accepted step
+        [ns]. Past ``h_min`` a step is accepted whatever its estimate."""
+        while True:
+            h_ns = self._step_size()
+            err, t, h, Y_n, states = self._attempt(h_ns)
+            ok = err <= 1.0 or h_ns <= self.h_min_ns
             self.steps.append((t, h, err, ok, h_ns))
             if not ok:
-                self._reject(states, Y_n, h_ns, err, forced)
+                self._reject(states, Y_n, h_ns, err)
             for st, io in zip(states, self.slaves):
                 io.slave.free_state(st)
-            if not ok:
-                continue
-            accepted += 1
-            np.copyto(H2, H1)
-            np.copyto(H1, Y_n)
-            t_hist = [t_ns + h_ns, t_hist[0], t_hist[1]]
-            avail = min(avail + 1, 2)
-            t_ns += h_ns
-            self._next_h(h_ns, err, err_prev)
-            err_prev = max(err, 1e-10)
-            if t_ns == next_out or t_ns == self.stop_ns:
-                k_obs += 1
-                for obs in observers:
-                    obs.observe(k_obs, t_ns / 1e9, Y)
-                next_out += out_ns
-            if progress is not None and (t_ns - self.t0_ns) * 100 // total > reported:
-                reported = (t_ns - self.t0_ns) * 100 // total
-                progress(t_ns - self.t0_ns, total)
-        return k_obs
-
-    def accepted_ns(self) -> list[int]:
-        """The accepted step sizes [ns], in order (a ``schedule`` that replays this run)."""
-        return [h_ns for *_, ok, h_ns in self.steps if ok]
+            if ok:
+                break
+        np.copyto(self.H2, self.H1)
+        np.copyto(self.H1, Y_n)
+        self.t_hist = [self.t_ns + h_ns, self.t_hist[0], self.t_hist[1]]
+        self.avail = min(self.avail + 1, 2)
+        self.t_ns += h_ns
+        self.n += 1
+        self._next_h(h_ns, err, self.err_prev)
+        self.err_prev = max(err, 1e-10)
+        self.at_output = self.t_ns == self.next_out or self.t_ns == self.stop_ns
+        if self.at_output:
+            self.k_out += 1
+            self.next_out += self.out_ns
+        return h_ns
 
     def summary(self) -> dict:
         acc = [h for _, h, _, ok, _ in self.steps if ok]

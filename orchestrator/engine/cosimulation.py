@@ -233,15 +233,14 @@ def simulate(
     stop=None,
     progress=None,
     build: bool = True,
-    hook=None,
 ) -> RunResult:
     """Co-simulate ``scenario``; write ``results.csv`` and ``metadata.json`` into ``out_dir`` if given.
 
     Raises ``ScenarioError`` before anything runs if the scenario or system is invalid. An FMU failure (its
     instantiation included) or a stop request does not raise: the result comes back with ``complete = False``
     and ``error`` set, and ``metadata.json`` says so. A signal that must end the work at once (``Interrupted``,
-    ``KeyboardInterrupt``) is re-raised after the folder is marked ``interrupted``. ``hook(algorithm)`` sees
-    (and may adjust) the algorithm before it runs: tests and instrumentation.
+    ``KeyboardInterrupt``) is re-raised after the folder is marked ``interrupted``. ``metadata.json`` says
+    how far the run got: the algorithm's steps and the communication point it reached.
     """
     system, mds, params = load_system(scenario, domain=domain, build=build)
     limits = domain.limits(scenario.limits, models(system, mds), params)[0]
@@ -257,40 +256,34 @@ def simulate(
     # a signal stops any run at its next communication point, whoever called it (runfolder.STOP)
     stop = _either(stop, STOP)
     t_wall = time.perf_counter()
-    cosim = recorder = failure = abort = None
-    complete, error, steps_done, every = False, None, 0, 1
+    cosim = recorder = failure = abort = algorithm = None
+    complete, error = False, None
     try:
         cosim = Cosimulation(scenario, system, params, scenario.record)
         algorithm, every, n_rows = make_algorithm(scenario, cosim)
         recorder = _recorder(scenario, cosim, out_dir, every, n_rows)
-        if hook is not None:
-            hook(algorithm)
         cosim.initialize(algorithm)
         meta.update(domain.initialized({sl.name: list(sl.log) for sl in cosim.slaves}))
         _set_timeouts(scenario, cosim, meta)
         t_loop = time.perf_counter()
-        complete, steps_done = algorithm.run(
-            scenario, [recorder], stop=stop, progress=progress, names=cosim.names
-        )
+        complete = algorithm.run(scenario, [recorder], stop=stop, progress=progress, names=cosim.names)
         meta["loop_wall_time"] = time.perf_counter() - t_loop
         if algorithm.summary() is not None:
             meta[algorithm.name] = algorithm.summary()
         if out_dir is not None:
             algorithm.write_log(out_dir)
         if not complete:
-            error = f"interrupted at t = {scenario.start_time + steps_done * scenario.step:.9g} s"
+            error = f"interrupted at t = {algorithm.now():.9g} s"
     except CosimError as exc:
         failure, error = exc, str(exc)
-        steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
     except BaseException as exc:  # a signal that ends the work at once: mark the folder, then let it go on
         abort, error = exc, f"interrupted ({exc or type(exc).__name__})"
-        steps_done = max(0, (recorder.rows - 1) * every) if recorder else 0
     finally:
         if recorder is not None:
             recorder.close()
         if cosim is not None:
             cosim.close()
-    return _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, steps_done,
+    return _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, algorithm,
                    failure, abort, limits)  # fmt: skip
 
 
@@ -299,11 +292,14 @@ def _recorder(scenario: Scenario, cosim: Cosimulation, out_dir, every: int, n_ro
     return Recorder(out_dir / "results.csv" if out_dir else None, list(scenario.record), slots, every, n_rows)
 
 
-def _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, steps_done, failure, abort,
+def _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, algorithm, failure, abort,
             limits=None):  # fmt: skip
     """The run's metadata and events written, the result returned (or the signal raised on). A strict
-    scenario's run with limit events fails on the first of them (its results whole, for the diagnosis)."""
+    scenario's run with limit events fails on the first of them (its results whole, for the diagnosis). How
+    far the run got is the algorithm's: its steps and the communication point it reached, whatever stopped
+    it (the start where there is no algorithm yet)."""
     interrupted = abort is not None or (not complete and stop is not None and stop())
+    steps_done, until = (algorithm.n, algorithm.now()) if algorithm is not None else (0, scenario.start_time)
     meta["run"] = {
         "command": "run",
         "complete": complete,
@@ -311,7 +307,7 @@ def _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, e
         "error": error,
         "steps_done": steps_done,
         "loop_wall_time": meta.pop("loop_wall_time", None),
-        "simulated_until": scenario.start_time + steps_done * scenario.step,
+        "simulated_until": until,
         "wall_time": time.perf_counter() - t_wall,
     }
     if abort is not None:

@@ -4,11 +4,13 @@
   vector ``Y``; each slave reads its outputs straight into its slice of ``Y`` and gathers its inputs from
   ``Y`` with a prepared index array. Value references and buffers are prepared once: no lookups by name
   while stepping.
-- ``Algorithm`` is a template: ``step(n)`` advances from ``t_n`` to ``t_{n+1}``; time is counted in integer
-  nanoseconds, ``t_n = (t0_ns + n*h_ns)/1e9``, never accumulated, through ``_step_impl``. ``Jacobi`` feeds every slave the outputs of
-  ``t_n``; ``GaussSeidel`` steps the slaves in the system's signal-flow order, each seeing the outputs its
-  predecessors already produced for ``t_{n+1}``.
-- Observers (``recorder.Recorder``) see ``Y`` at each communication point.
+- ``Algorithm`` is a template: ``step()`` advances from the communication point reached to the next and
+  returns the step it took [ns] (libcosim's ``algorithm::do_step`` returns its step size), so that
+  ``stepping_loop`` runs every algorithm, the variable-step one included. Fixed-step algorithms count time
+  in integer nanoseconds, ``t_n = (t0_ns + n*h_ns)/1e9``, never accumulated, through ``_step_impl``.
+  ``Jacobi`` feeds every slave the outputs of ``t_n``; ``GaussSeidel`` steps the slaves in the system's
+  signal-flow order, each seeing the outputs its predecessors already produced for ``t_{n+1}``.
+- Observers (``recorder.Recorder``) see ``Y`` at each communication point the algorithm marks as one.
 
 The initial exchange is done properly: parameters and start values are set, and in Initialization Mode the
 outputs are propagated through the connections in signal-flow order (as many sweeps as there are slaves, so
@@ -27,8 +29,9 @@ class Algorithm:
     """Fixed base communication step ``h`` from ``t0``; subclasses implement ``_step_impl``.
 
     Every algorithm, fixed-step or not, is built from the scenario (``from_scenario``), says how its output
-    is sampled (``output_plan``), runs to the end (``run``) and knows what it may be combined with
-    (``problems``, which the scenario checks); ``engine.make_algorithm`` is the one factory."""
+    is sampled (``output_plan``), runs to the end in ``stepping_loop`` (``run``) and knows what it may be
+    combined with (``problems``, which the scenario checks); ``engine.make_algorithm`` is the one factory.
+    A variable-step algorithm overrides ``step``, ``now``, ``output_index`` and ``end_ns``."""
 
     name = "abstract"
     fixed_step = True
@@ -61,10 +64,16 @@ class Algorithm:
             )
         return problems
 
-    def run(self, sc, observers, *, stop=None, progress=None, names=None) -> tuple[bool, int]:
-        """Step to the scenario's end or a stop: ``(complete, base steps done)``."""
-        done = stepping_loop(self, sc.n_steps, observers, stop=stop, progress=progress, names=names)
-        return done == sc.n_steps, done
+    def run(self, sc, observers, *, stop=None, progress=None, names=None) -> bool:
+        """Step to the scenario's end or a stop (``stepping_loop``); True where the end was reached. Where
+        the run stands (``n``, ``now()``) is the algorithm's, also after a failure."""
+        end_ns = self.end_ns(sc)
+        done = stepping_loop(self, end_ns, observers, stop=stop, progress=progress, names=names)
+        return done == end_ns - self.t0_ns
+
+    def end_ns(self, sc) -> int:
+        """Where the scenario's run ends [ns]: after its ``n_steps`` base steps."""
+        return self.t0_ns + sc.n_steps * self.h_ns
 
     def summary(self) -> dict | None:
         """What the run did, for ``metadata.json`` (under the algorithm's name), or None."""
@@ -85,12 +94,22 @@ class Algorithm:
         #: "nanoseconds": t_n = (t0_ns + n*h_ns)/1e9, each step t_{n+1} - t_n (libcosim); "products":
         #: t_n = t0 + n*h, each step h (fmpy's simulate_fmu and both container FMUs count time so)
         self.time_grid = "nanoseconds"
+        self.n = 0  #: communication steps taken: the algorithm stands at ``t_n``
 
     def time(self, n: int) -> float:
         """``t_n`` [s] from the integer step count."""
         if self.time_grid == "products":
             return self.t0 + n * self.h
         return (self.t0_ns + n * self.h_ns) / 1e9
+
+    def now(self) -> float:
+        """The communication point reached [s]."""
+        return self.time(self.n)
+
+    def output_index(self) -> int | None:
+        """The observers' index of the communication point reached, None where they do not see it: here
+        every point, ``n`` (the recorder keeps every k-th)."""
+        return self.n
 
     def initial_exchange(self, sweeps: int | None = None, *, settle: bool = True):
         """Propagate outputs through the connections in signal-flow order: ``sweeps`` passes (default: one
@@ -138,12 +157,16 @@ class Algorithm:
         np.add(E, T, out=E)
         return E
 
-    def step(self, n: int):
-        """Advance the slaves due at ``n`` from ``t_n``; every slave's step ends on a base time point."""
+    def step(self) -> int:
+        """Advance the slaves due at ``n`` from ``t_n`` to ``t_{n+1}``; every slave's step ends on a base time
+        point. Returns the step taken [ns] (libcosim's ``algorithm::do_step``)."""
+        n = self.n
         t = self.time(n)
         # the step as the difference of the two time points, so that the FMU's t + h lands exactly on
         # t_{n+1} (libcosim passes the same)
         self._step_impl(n, t, self.h if self.time_grid == "products" else self.time(n + 1) - t)
+        self.n = n + 1
+        return self.h_ns
 
     def _step_impl(self, n: int, t: float, h: float):
         raise NotImplementedError
@@ -241,48 +264,42 @@ class GaussSeidel(Algorithm):
             s.pull_outputs()
 
 
-ALGORITHMS = {cls.name: cls for cls in (Jacobi, GaussSeidel)}
+def stepping_loop(
+    algorithm: Algorithm, until_ns: int, observers, *, stop=None, progress=None, names=None
+) -> int:
+    """Step ``algorithm`` from its start until ``until_ns`` [ns] (libcosim's ``execution::simulate_until``),
+    each step as long as the algorithm says it took; the observers see ``Y`` at every point the algorithm
+    marks as theirs (``output_index``).
 
-
-def stepping_loop(algorithm: Algorithm, n_steps: int, observers, *, stop=None, progress=None, names=None):
-    """Run ``n_steps`` communication steps, observing ``Y`` at every communication point.
-
-    Returns the number of steps completed. ``stop()`` returning True ends the loop early (Ctrl-C);
-    ``progress(n, n_steps)`` is called about a hundred times. If ``names`` (one ``(instance, variable)`` per
-    entry of ``Y``) is given, a NaN or infinite output stops the run with a ``CosimError`` naming it.
+    Returns the time advanced [ns]. ``stop()`` returning True ends the loop early (Ctrl-C), at a
+    communication point; ``progress(done, total)`` [ns] is called once per percent. If ``names`` (one
+    ``(instance, variable)`` per entry of ``Y``) is given, a NaN or infinite output stops the run with a
+    ``CosimError`` naming it.
     """
     Y = algorithm.slaves[0].Y if algorithm.slaves else np.zeros(0)
-    report_every = max(1, n_steps // 100)
+    total = until_ns - algorithm.t0_ns
+    done = reported = 0
     isfinite = np.isfinite
     for obs in observers:
-        obs.observe(0, algorithm.time(0), Y)
-    for n in range(n_steps):
+        obs.observe(algorithm.output_index(), algorithm.now(), Y)
+    while done < total:
         if stop is not None and stop():
-            return n
-        algorithm.step(n)
+            break
+        done += algorithm.step()
         if names is not None and not isfinite(Y).all():
             i = int(np.nonzero(~isfinite(Y))[0][0])
             inst, var = names[i]
-            raise CosimError(
-                inst,
-                "fmi2GetReal",
-                algorithm.time(n + 1),
-                f"non-finite output {var} = {float(Y[i])!r}",
-                code="non_finite_output",
-                variable=var,
-            )
-        for obs in observers:
-            obs.observe(n + 1, algorithm.time(n + 1), Y)
-        if progress is not None and (n + 1) % report_every == 0:
-            progress(n + 1, n_steps)
-    return n_steps
+            raise CosimError(inst, "fmi2GetReal", algorithm.now(), f"non-finite output {var} = {float(Y[i])!r}",
+                             code="non_finite_output", variable=var)  # fmt: skip
+        k = algorithm.output_index()
+        if k is not None:
+            t = algorithm.now()
+            for obs in observers:
+                obs.observe(k, t, Y)
+        if progress is not None and done * 100 // total > reported:
+            reported = done * 100 // total
+            progress(done, total)
+    return done
 
 
-__all__ = [
-    "ALGORITHMS",
-    "Algorithm",
-    "CosimError",
-    "GaussSeidel",
-    "Jacobi",
-    "stepping_loop",
-]
+__all__ = ["Algorithm", "CosimError", "GaussSeidel", "Jacobi", "stepping_loop"]
