@@ -45,9 +45,9 @@ def load(scenario, **changes) -> Scenario:
     ScenarioError
         The file cannot be read, or the scenario has problems (every one is listed); an unknown change.
     """
-    from .orchestrator.engine import scenario as scenario_file
+    from .orchestrator.studies import cosim
 
-    sc = scenario if isinstance(scenario, Scenario) else scenario_file.load(scenario)
+    sc = scenario if isinstance(scenario, Scenario) else cosim.load(scenario)
     if not changes:
         return sc
     fields = {f.name for f in dataclasses.fields(Scenario)} - {"path"}
@@ -302,8 +302,9 @@ def regress(
     from .orchestrator.studies import regress as study
 
     sc = load(scenario, **changes)
-    steps = check_steps(steps if steps is not None else sc.regress_steps, "steps")
-    horizon = horizon if horizon is not None else (sc.regress_horizon or sc.stop_time)
+    settings = study.settings(sc)
+    steps = check_steps(steps if steps is not None else settings.steps, "steps")
+    horizon = horizon if horizon is not None else (settings.horizon or sc.stop_time)
     largest = max(steps)
     if not (isinstance(horizon, (int, float)) and 0 < horizon < float("inf")):
         raise ScenarioError("horizon", [f"{horizon!r}: must be a positive number of seconds"])

@@ -130,10 +130,9 @@ def rss_mib() -> float:
 def stepping(a) -> int:
     """The ISO 8608 class B road at 60 km/h for ``a.stop`` s, recording at 10 ms, in this process, its
     resident memory sampled while it steps: memory does not grow with simulated time while results stream."""
-    from pneucosim.orchestrator.engine import scenario
     from pneucosim.orchestrator.studies import cosim
 
-    sc = scenario.load(ROOT / "scenarios" / "iso8608-b-60kmh.toml").with_changes(
+    sc = cosim.load(ROOT / "scenarios" / "iso8608-b-60kmh.toml").with_changes(
         stop_time=a.stop, output_interval=1e-2
     )
     samples = []

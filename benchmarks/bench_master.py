@@ -17,7 +17,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.orchestrator.engine import scenario  # noqa: E402
 from pneucosim.orchestrator.engine.ssd_write import write_ssd  # noqa: E402
 from pneucosim.orchestrator.studies import cosim, inprocess  # noqa: E402
 
@@ -31,7 +30,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--stop", type=float, default=10.0)
     args = ap.parse_args(argv)
-    shipped = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=args.stop)
+    shipped = cosim.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=args.stop)
     # the per-step comparison is of plain Jacobi with zero-order hold (what the in-process yardstick, libcosim
     # and the container do); the shipped linear extrapolation is one more row
     sc = shipped.with_changes(extrapolation="zoh")

@@ -19,7 +19,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from pneucosim.fmus import layout, native_build  # noqa: E402
-from pneucosim.orchestrator.engine import scenario  # noqa: E402
 from pneucosim.orchestrator.engine.ssd_write import write_ssd  # noqa: E402
 from pneucosim.orchestrator.studies import cosim  # noqa: E402
 
@@ -65,7 +64,7 @@ def main(argv=None) -> int:
     ap.add_argument("--stop", type=float, default=10.0)
     args = ap.parse_args(argv)
     sc = (
-        scenario.load(ROOT / "scenarios" / "paper-sine.toml")
+        cosim.load(ROOT / "scenarios" / "paper-sine.toml")
         .with_changes(stop_time=args.stop)
         .with_changes(extrapolation="zoh")
     )

@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.orchestrator.engine import scenario  # noqa: E402
+from pneucosim.orchestrator.studies import cosim  # noqa: E402
 
 from benchmarks.common import machine, write  # noqa: E402
 
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenario", default="scenarios/paper-sine.toml")
     a = ap.parse_args(argv)
-    sc = scenario.load(ROOT / a.scenario)
+    sc = cosim.load(ROOT / a.scenario)
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, kind in (("pneucosim run", "run"), ("pneucosim reference", "reference")):

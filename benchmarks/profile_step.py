@@ -16,7 +16,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.orchestrator.engine import scenario  # noqa: E402
 from pneucosim.orchestrator.studies import cosim  # noqa: E402
 
 from benchmarks.common import machine, write  # noqa: E402
@@ -37,7 +36,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop", type=float, default=2.0)
     a = ap.parse_args(argv)
-    sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=a.stop)
+    sc = cosim.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=a.stop)
     cosim.simulate(sc)  # warm up: FMUs built, modules imported
     prof = cProfile.Profile()
     prof.enable()

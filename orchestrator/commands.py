@@ -145,7 +145,7 @@ def cmd_regress(args) -> int:
     steps = workflows.check_steps(args.steps.split(","), "--steps") if args.steps else None
     if args.horizon is not None and not (0 < args.horizon < math.inf):
         raise ScenarioError("--horizon", [f"{args.horizon!r}: must be a positive number of seconds"])
-    thresholds = {**sc.thresholds, **_parse_thresholds(args.threshold)}
+    thresholds = {**regress.settings(sc).thresholds, **_parse_thresholds(args.threshold)}
     out = Path(args.out) if args.out else default_out(f"{sc.name}-regress")
     progress = (lambda h: print(f"  h = {h:g} s done", file=sys.stderr)) if not args.quiet else None
     table = workflows.regress(
@@ -229,14 +229,13 @@ def cmd_check(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from .engine import scenario
-    from .studies import ssp_export
+    from .studies import cosim, ssp_export
 
     out = Path(args.out)
     check_writable(out, "--out", folder=False)
     if out.suffix != ".ssp":
         raise ScenarioError("--out", [f"{args.out!r}: must name an .ssp file"])
-    sc = scenario.load(args.scenario)
+    sc = cosim.load(args.scenario)
     path, strings = ssp_export.export(sc, out)
     print(f"wrote {path}")
     kept = ssp_export.not_carried(sc)
@@ -256,14 +255,13 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_export_fmu(args) -> int:
-    from .engine import scenario
-    from .studies import fmu_export
+    from .studies import cosim, fmu_export
 
     out = Path(args.out).resolve()
     check_writable(out, "--out", folder=False)
     if out.suffix != ".fmu":
         raise ScenarioError("--out", [f"{args.out!r}: must name an .fmu file"])
-    sc = scenario.load(args.scenario)
+    sc = cosim.load(args.scenario)
     try:
         path, python = fmu_export.export(sc, out)
     except fmu_export.ExportError as exc:

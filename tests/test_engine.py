@@ -52,11 +52,12 @@ def foreign(tmp_path_factory) -> Path:
     return out
 
 
-def _scenario(folder: Path, name: str, params: str) -> Path:
+def _scenario(folder: Path, name: str, params: str, *, variables='["source.y", "sum.x"]') -> Path:
     path = folder / f"{name}.toml"
+    named = f"variables = {variables}\n" if variables else ""
     path.write_text(
         'system = "foreign.ssd"\n[experiment]\nstop_time = 1.0\n[master]\nstep = 0.01\n'
-        f'[output]\ninterval = 0.01\nvariables = ["source.y", "sum.x"]\n{params}'
+        f"[output]\ninterval = 0.01\n{named}{params}"
     )
     return path
 
@@ -87,6 +88,51 @@ def test_the_engine_runs_foreign_fmus_without_pneucosims_models(foreign):
     loaded = {m.removeprefix("pneucosim.") for m in got["modules"]}
     assert not [m for m in loaded if m.startswith(domain)], sorted(loaded)
     assert any(m.startswith("orchestrator.engine.") for m in loaded)
+
+
+def test_a_scenario_that_names_no_outputs_records_every_output_of_its_components(foreign):
+    """Once the engine's default was pneucosim's 27 outputs, and such a scenario of other FMUs failed with
+    "'road.z_r' names no component"."""
+    from pneucosim.orchestrator.engine import cosimulation as engine
+    from pneucosim.orchestrator.engine import scenario
+
+    sc = scenario.load(_scenario(foreign, "all", "[parameters.source]\nslope = 2\n", variables=None))
+    assert sc.record == ("source.y", "sum.x")  # the components in the system's order
+    r = engine.simulate(sc)
+    assert r.complete and list(r.signals) == ["time", "source.y", "sum.x"]
+    h = 0.01
+    assert r.signals["sum.x"][10] == pytest.approx(h * h * 10 * 9, rel=1e-12)
+
+
+def test_the_generic_default_is_every_real_output_in_system_and_model_description_order():
+    from types import SimpleNamespace as NS
+
+    from pneucosim.orchestrator.engine.domain import GENERIC
+
+    def md(model, *variables):
+        return NS(modelName=model, modelVariables=[NS(name=n, causality=c, type=t) for n, c, t in variables])
+
+    system = NS(components=[NS(name="b"), NS(name="a")])
+    mds = {
+        "a": md("A", ("y2", "output", "Real"), ("p", "parameter", "Real"), ("y1", "output", "Real")),
+        "b": md("B", ("u", "input", "Real"), ("n", "output", "Integer"), ("z", "output", "Real")),
+    }
+    assert GENERIC.record(system, mds) == ("b.z", "a.y2", "a.y1")
+
+
+def test_a_study_section_that_no_study_of_the_domain_reads_is_an_unknown_key(foreign):
+    """The engine keeps a table it does not read as it is (a study's); the generic domain has no studies."""
+    from pneucosim.orchestrator.engine import cosimulation as engine
+    from pneucosim.orchestrator.engine import scenario
+    from pneucosim.orchestrator.engine.errors import ScenarioError
+
+    sc = scenario.load(_scenario(foreign, "study", "[regress]\nsteps = [1e-2, 5e-3]\n"))
+    assert sc.studies == {"regress": {"steps": [1e-2, 5e-3]}}
+    with pytest.raises(ScenarioError) as info:
+        engine.load_system(sc)
+    assert info.value.problems == [
+        "regress: unknown key (allowed: description, experiment, limits, master, name, output, parameters, system)"
+    ]
 
 
 def test_the_engine_checks_parameters_by_the_model_description_types(foreign):

@@ -44,8 +44,9 @@ def test_cosimulation_converges_at_first_order(variant):
     docs/verification.md for why those): the max error of z_s, zddot_s and P and the RMS error of the command shrink
     with an observed order in [0.8, 1.3] between successive steps."""
     sc = _load(variant)
-    sc = sc.with_changes(stop_time=sc.regress_horizon, extrapolation="zoh")  # the shipped files: linear
-    result = regress.regress(sc, sc.regress_steps)
+    settings = regress.settings(sc)
+    sc = sc.with_changes(stop_time=settings.horizon, extrapolation="zoh")  # the shipped files: linear
+    result = regress.regress(sc, settings.steps)
     rows = result["rows"]
     assert all(r["complete"] for r in rows)
     for prev, row in zip(rows, rows[1:]):

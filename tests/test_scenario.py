@@ -18,7 +18,7 @@ PAPER = ROOT / "scenarios" / "paper-sine.toml"
 def test_every_field_but_the_path_is_a_key_of_the_file_and_nothing_else_is():
     keys = scenario._allowed_keys()
     named = {f.name: f.metadata.get("toml") for f in fields(scenario.Scenario)}
-    assert [n for n, toml in named.items() if toml is None] == ["path"]
+    assert [n for n, toml in named.items() if toml is None] == ["path", "studies"]  # studies: the rest
     for toml in filter(None, named.values()):
         section, _, key = toml.rpartition(".")
         assert key in keys[section]
@@ -54,6 +54,49 @@ def test_with_changes_cannot_build_an_invalid_scenario(changes, said):
         sc.with_changes(**changes)
     assert any(said in p for p in info.value.problems), info.value.problems
     assert str(PAPER) in str(info.value)
+
+
+#: the columns of every shipped scenario's results.csv (none names output.variables)
+PAPER_RECORD = (
+    "road.z_r",
+    "plant.z_s",
+    "plant.zdot_s",
+    "plant.z_u",
+    "plant.zdot_u",
+    "plant.P",
+    "plant.zddot_s",
+    "plant.x5",
+    "plant.F_t",
+    "plant.RSD",
+    "plant.RTF",
+    "plant.L",
+    "controller.u",
+    "controller.e1",
+    "controller.ppf_lower",
+    "controller.ppf_upper",
+    "controller.xhat1",
+    "controller.xhat2",
+    "controller.xhat5",
+    "controller.ghat",
+    "controller.theta2_norm",
+    "controller.theta3_norm",
+    "controller.thetaG_norm",
+    "controller.ppf_violations",
+    "controller.guard_active",
+    "valve.u_applied",
+    "valve.mdot",
+)
+
+
+def test_a_scenario_that_names_no_outputs_records_pneucosim_s_columns_and_the_engine_every_output():
+    """The default is the domain's: pneucosim's records the columns every run has recorded; the generic
+    engine, which knows nothing of these models, every Real output."""
+    from pneucosim.orchestrator.studies import cosim
+
+    assert cosim.load(PAPER).record == PAPER_RECORD
+    generic = scenario.load(PAPER).record
+    assert set(PAPER_RECORD) < set(generic) and "plant.F_air" in generic
+    assert generic[:3] == ("road.z_r", "road.zdot_r", "plant.z_s")  # system order, then the model's
 
 
 def test_a_file_reports_its_key_problems_and_its_whole_scenario_problems_together(tmp_path):
@@ -156,6 +199,28 @@ def test_a_threshold_on_no_output_is_refused(tmp_path):
     with pytest.raises(ScenarioError, match=r"regress.thresholds.plant.zs: not a Real output") as info:
         cosim.check_scenario(path)
     assert len(info.value.problems) == 1
+
+
+def test_the_regress_section_is_the_study_s_and_checked_with_the_scenario(tmp_path):
+    """``[regress]`` is read by the study, not the engine: its problems and a section no study reads are
+    listed with the scenario's, naming its file."""
+    from pneucosim.orchestrator.studies import cosim, regress
+
+    path = _scenario(tmp_path, "[regress]\nsteps = 1\nhorizon = -1.0\nbogus = 2\n[mastr]\nstep = 1e-3\n")
+    sc = scenario.load(path)  # the engine reads neither section
+    with pytest.raises(ScenarioError) as info:
+        cosim.check_scenario(path)
+    assert str(path) in str(info.value)
+    problems = info.value.problems
+    assert "regress.bogus: unknown key (allowed: horizon, steps, thresholds)" in problems
+    assert "regress.steps = 1: must be a list of at least two step sizes [s]" in problems
+    assert "regress.horizon = -1.0: must be > 0" in problems
+    assert any(p.startswith("mastr: unknown key (allowed: ") and "regress" in p for p in problems), problems
+    assert len(problems) == 4, problems
+    with pytest.raises(ScenarioError, match=re.escape("regress.steps = 1: must be a list")):
+        regress.settings(sc)
+    shipped = regress.settings(scenario.load(PAPER))
+    assert shipped == regress.Settings(steps=(2.5e-4, 1.25e-4, 6.25e-5), horizon=0.5)
 
 
 @pytest.mark.parametrize("seed", [2**31, 2**33, -(2**31) - 1])

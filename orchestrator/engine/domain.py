@@ -1,6 +1,7 @@
 """What the engine is told about the models it runs (``Domain``): their parameters' defaults and types,
-FMUs to prepare before a run, events read from recorded outputs, versions for ``metadata.json``. The
-default, ``GENERIC``, knows nothing; ``cosim.PneucosimDomain`` is pneucosim's."""
+FMUs to prepare before a run, the outputs recorded where a scenario names none, events read from recorded
+outputs, versions for ``metadata.json``. The default, ``GENERIC``, knows nothing (it records every output);
+``cosim.PneucosimDomain`` is pneucosim's."""
 
 from __future__ import annotations
 
@@ -16,7 +17,17 @@ _TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str, "Enumer
 
 class Domain:
     """What the engine is told about the models it runs. This one knows nothing: parameters are checked
-    against the model description's types, nothing is built, no event beyond the fault is named."""
+    against the model description's types, nothing is built, every output is recorded by default, no event
+    beyond the fault is named, no study section is read."""
+
+    #: the scenario file's study sections this domain's studies read (``[regress]``): the engine keeps each
+    #: as it is (``Scenario.studies``) and has ``study_problems`` check it; any other is an unknown key
+    STUDIES: tuple[str, ...] = ()
+
+    def study_problems(self, name: str, table: dict, system: SystemDescription, mds: dict) -> list[str]:
+        """What is wrong with the study section ``[name]`` (one of ``STUDIES``) of a scenario of ``system``
+        (``mds``: instance -> model description), each problem naming its key."""
+        return []
 
     def prepare(self, system: SystemDescription) -> None:
         """Make the system's FMUs ready (build them) before they are read."""
@@ -44,6 +55,22 @@ class Domain:
             else:
                 problems.append(f"{where}.{k} = {v!r}: must be {variables[k].type}")
         return out, problems
+
+    def record(self, system: SystemDescription, mds: dict) -> tuple[str, ...]:
+        """What a scenario that leaves out ``output.variables`` records: per component, in the system's order,
+        the outputs ``recorded`` picks of its Real outputs (the recorder's kind). ``mds``: instance -> its
+        model description."""
+        out = []
+        for c in system.components:
+            md = mds[c.name]
+            outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+            out += [f"{c.name}.{name}" for name in self.recorded(md.modelName, outputs)]
+        return tuple(out)
+
+    def recorded(self, model: str, outputs: list[str]) -> list[str]:
+        """The outputs of a component of ``model`` recorded by default, of its Real ``outputs`` (in the order
+        of its model description): every one."""
+        return list(outputs)
 
     def events(self, signals: dict) -> list[dict]:
         """Events read from a run's recorded outputs (the fault is the engine's own)."""

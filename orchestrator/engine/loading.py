@@ -9,6 +9,7 @@ from .archive import check_archive
 from .domain import GENERIC, Domain
 from .errors import ScenarioError
 from .scenario import Scenario
+from .scenario_spec import _allowed_keys
 from .system import check_against_fmus, read_system
 
 
@@ -53,7 +54,10 @@ def _references(scenario: Scenario, system, mds: dict, problems: list) -> None:
                 f"master.extrapolate.{var}: not a connected input (inputs: "
                 f"{', '.join(sorted(f'{a}.{b}' for a, b in driven))})"
             )
-    for var in scenario.record:
+    if scenario.record is None:  # the file named none and the FMUs were not there when it was loaded
+        problems.append("output.variables: none named, and the system's FMUs could not be read for the "
+                        "default when the scenario was loaded: load it again")  # fmt: skip
+    for var in scenario.record or ():
         comp, name = var.split(".", 1)
         if comp not in mds:
             problems.append(f"output.variables: {var!r} names no component (components: {', '.join(names)})")
@@ -62,13 +66,16 @@ def _references(scenario: Scenario, system, mds: dict, problems: list) -> None:
         if v is None or v.causality != "output" or v.type != "Real":
             allowed = ", ".join(x.name for x in mds[comp].modelVariables if x.causality == "output")
             problems.append(f"output.variables: {var!r} is not a Real output of {comp} (outputs: {allowed})")
-    for var in scenario.thresholds:
-        comp, _, name = var.partition(".")
-        v = next((x for x in mds[comp].modelVariables if x.name == name), None) if comp in mds else None
-        if v is None or v.causality != "output" or v.type != "Real":
-            problems.append(
-                f"regress.thresholds.{var}: not a Real output of a component (components: {', '.join(names)})"
-            )
+
+
+def _studies(scenario: Scenario, system, mds: dict, domain: Domain, problems: list) -> None:
+    """The file's study sections: each one the domain's studies read, checked by it; any other unknown."""
+    allowed = ", ".join(sorted(set(_allowed_keys()[""]) | set(domain.STUDIES)))
+    for name, table in scenario.studies.items():
+        if name in domain.STUDIES:
+            problems += domain.study_problems(name, table, system, mds)
+        else:
+            problems.append(f"{name}: unknown key (allowed: {allowed})")
 
 
 def models(system, mds: dict) -> dict:
@@ -107,6 +114,7 @@ def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = T
     params = _parameters(scenario, system, mds, domain, problems)
     problems += domain.limits(scenario.limits, models(system, mds), params)[1]
     _references(scenario, system, mds, problems)
+    _studies(scenario, system, mds, domain, problems)
     if system_problems and not problems:
         raise ScenarioError(system.path, system_problems)
     if problems:
@@ -123,7 +131,7 @@ def check_scenario(path, *, domain: Domain = GENERIC, build: bool = True):
     from . import scenario as scenario_file
 
     try:
-        sc = scenario_file.load(path)
+        sc = scenario_file.load(path, domain=domain, build=build)
     except ScenarioError as exc:
         partial = getattr(exc, "partial", None)
         if partial is None or not partial.system.is_file():

@@ -1,6 +1,7 @@
 """A scenario file's tables read and checked, section by section, into a ``Scenario`` (``from_dict``);
-``scenario.load`` reads the file. Every problem of the file is collected, then the scenario as a whole checks itself (timing, the
-algorithm's compatibility rules)."""
+``scenario.load`` reads the file. Every problem of the file is collected, then the scenario as a whole checks
+itself (timing, the algorithm's compatibility rules). A table the engine does not read is a study's
+(``[regress]``): kept as it is, for the domain to check (``loading.load_system``)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from .scenario_spec import (
     TIME_GRIDS,
     Scenario,
     _allowed_keys,
-    _number,
+    number,
 )
 
 
@@ -29,7 +30,7 @@ def _unknown_keys(data: dict, problems: list) -> None:
             problems.append(f"[{section}] = {table!r}: must be a table")
             continue
         for key in table:
-            if key not in allowed:
+            if key not in allowed and not (section == "" and isinstance(table[key], dict)):
                 where = key if section == "" else f"{section}.{key}"
                 problems.append(f"{where}: unknown key (allowed: {', '.join(sorted(allowed))})")
 
@@ -65,7 +66,7 @@ def _times(tables: dict, problems: list, kw: dict) -> None:
         ("output", "interval", "output_interval", {"positive": True}),
     ):
         if key in tables[section]:
-            v = _number(problems, f"{section}.{key}", tables[section][key], **opts)
+            v = number(problems, f"{section}.{key}", tables[section][key], **opts)
             if v is not None:
                 kw[target] = v
 
@@ -112,13 +113,13 @@ def _master(master: dict, problems: list, kw: dict) -> None:
         if k not in ADAPTIVE_KEYS:
             problems.append(f"master.adaptive.{k}: unknown key (allowed: {', '.join(ADAPTIVE_KEYS)})")
         else:
-            val = _number(problems, f"master.adaptive.{k}", v, positive=True)
+            val = number(problems, f"master.adaptive.{k}", v, positive=True)
             if val is not None:
                 merged[k] = val
     kw["adaptive"] = merged
 
 
-def _output_and_regress(out: dict, reg: dict, problems: list, kw: dict) -> None:
+def _output(out: dict, problems: list, kw: dict) -> None:
     if "variables" in out:
         variables = out["variables"]
         if (
@@ -131,30 +132,12 @@ def _output_and_regress(out: dict, reg: dict, problems: list, kw: dict) -> None:
             )
         else:
             kw["record"] = tuple(dict.fromkeys(variables))
-    if "steps" in reg:
-        steps = reg["steps"]
-        if not isinstance(steps, list) or len(steps) < 2:
-            problems.append(f"regress.steps = {steps!r}: must be a list of at least two step sizes [s]")
-        else:
-            vals = [_number(problems, "regress.steps[]", s, positive=True) for s in steps]
-            if all(v is not None for v in vals):
-                kw["regress_steps"] = tuple(vals)
-    if "horizon" in reg:
-        v = _number(problems, "regress.horizon", reg["horizon"], positive=True)
-        if v is not None:
-            kw["regress_horizon"] = v
-    if "thresholds" in reg:
-        th = reg["thresholds"]
-        if not isinstance(th, dict):
-            problems.append(
-                f'regress.thresholds = {th!r}: must be a table of "component.variable" = max error'
-            )
-        else:
-            kw["thresholds"] = {
-                k: v
-                for k, v in th.items()
-                if _number(problems, f"regress.thresholds.{k}", v, positive=True) is not None
-            }
+
+
+def _studies(data: dict) -> dict:
+    """The tables the engine does not read (a study's, ``[regress]``), as they are: the domain checks them."""
+    own = _allowed_keys()[""]
+    return {k: v for k, v in data.items() if k not in own and isinstance(v, dict)}
 
 
 def _parameters(data: dict, problems: list) -> dict:
@@ -183,13 +166,14 @@ def from_dict(data: dict, path: Path) -> Scenario:
     _unknown_keys(data, problems)
     identity = _identity(data, path, problems)
     tables = {}
-    for name in ("experiment", "master", "output", "regress"):
+    for name in ("experiment", "master", "output"):
         t = data.get(name, {})
         tables[name] = t if isinstance(t, dict) else {}
     kw: dict = {}
     _times(tables, problems, kw)
     _master(tables["master"], problems, kw)
-    _output_and_regress(tables["output"], tables["regress"], problems, kw)
+    _output(tables["output"], problems, kw)
+    kw["studies"] = _studies(data)
     kw["parameters"] = _parameters(data, problems)
     limits = data.get("limits", {})
     if isinstance(limits, dict):
@@ -225,6 +209,7 @@ def _partial(path: Path, identity: dict, kw: dict) -> Scenario:
     kw["extrapolate"] = {
         k: v for k, v in kw.get("extrapolate", {}).items() if isinstance(k, str) and k.count(".") == 1
     }
+    kw.setdefault("record", ())  # none named: no name to check (the default comes of the system's FMUs)
     values = {**identity, **kw, "path": path}
     sc = object.__new__(Scenario)
     for f in fields(Scenario):

@@ -18,35 +18,6 @@ ADAPTIVE_KEYS = AdaptiveJacobi.OPTIONS  #: the adaptive step's options (the algo
 INITIAL_EXCHANGE = ("iterate", "single-pass")
 EXCHANGES = ("simultaneous", "connection-order")
 TIME_GRIDS = ("nanoseconds", "products")
-DEFAULT_RECORD = (
-    "road.z_r",
-    "plant.z_s",
-    "plant.zdot_s",
-    "plant.z_u",
-    "plant.zdot_u",
-    "plant.P",
-    "plant.zddot_s",
-    "plant.x5",
-    "plant.F_t",
-    "plant.RSD",
-    "plant.RTF",
-    "plant.L",
-    "controller.u",
-    "controller.e1",
-    "controller.ppf_lower",
-    "controller.ppf_upper",
-    "controller.xhat1",
-    "controller.xhat2",
-    "controller.xhat5",
-    "controller.ghat",
-    "controller.theta2_norm",
-    "controller.theta3_norm",
-    "controller.thetaG_norm",
-    "controller.ppf_violations",
-    "controller.guard_active",
-    "valve.u_applied",
-    "valve.mdot",
-)
 
 
 def _key(toml: str, default=MISSING, *, factory=MISSING):
@@ -84,16 +55,16 @@ class Scenario:
     adaptive: dict = _key("master.adaptive", factory=lambda: dict(ADAPTIVE_KEYS))
     step_timeout: float = _key("master.step_timeout", 0.0)
     output_interval: float = _key("output.interval", 1e-3)
-    record: tuple = _key("output.variables", DEFAULT_RECORD)
+    #: "component.variable" recorded; None: the file names none, ``scenario.load`` asks the domain (its
+    #: ``Domain.record``: the generic one records every output) once it has read the system's FMUs
+    record: tuple | None = _key("output.variables", None)
     #: component -> {parameter: value}
     parameters: dict = _key("parameters", factory=dict)
-    regress_steps: tuple = _key("regress.steps", (4e-3, 2e-3, 1e-3, 5e-4))
-    #: stop time for `regress` (None: the scenario's stop_time)
-    regress_horizon: float | None = _key("regress.horizon", None)
-    #: "component.variable" -> max abs error
-    thresholds: dict = _key("regress.thresholds", factory=dict)
     #: the domain's limit settings (``Domain.limits`` checks them) and ``strict``: limit events are faults
     limits: dict = _key("limits", factory=dict)
+    #: the file's other tables, as they are: section -> table, for the studies that read them (``[regress]``);
+    #: the domain checks them (``Domain.STUDIES``), the engine reads none
+    studies: dict = field(default_factory=dict)
 
     def __post_init__(self):
         problems = self.problems()
@@ -164,7 +135,9 @@ def _value_problems(sc: Scenario) -> list[str]:
     for name, allowed in _CHOICES:
         if getattr(sc, name) not in allowed:
             problems.append(f"{_toml(name)} = {getattr(sc, name)!r}: must be one of {', '.join(allowed)}")
-    if not sc.record or not all(isinstance(v, str) and v.count(".") == 1 for v in sc.record):
+    if sc.record is not None and (
+        not sc.record or not all(isinstance(v, str) and v.count(".") == 1 for v in sc.record)
+    ):
         problems.append(f'output.variables = {sc.record!r}: must be a non-empty list of "component.variable"')
     if not isinstance(sc.limits, dict):
         problems.append(f"limits = {sc.limits!r}: must be a table of settings")
@@ -215,7 +188,8 @@ def _master_problems(sc: Scenario) -> list[str]:
     return cls.problems(sc) if cls is not None else []
 
 
-def _number(problems, where, value, *, positive=False, nonneg=False):
+def number(problems, where, value, *, positive=False, nonneg=False):
+    """``value`` as a float, or None with its problem (named ``where``) appended to ``problems``."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         problems.append(f"{where} = {value!r}: must be a number")
         return None

@@ -73,9 +73,9 @@ RECORD = (
 
 
 def _scenario(name: str, root: Path = ROOT):
-    from ..engine import scenario as scenario_file
+    from . import cosim
 
-    return scenario_file.load(root / "scenarios" / f"{name}.toml")
+    return cosim.load(root / "scenarios" / f"{name}.toml")
 
 
 def _run(sc, changes: dict, stop_time: float):

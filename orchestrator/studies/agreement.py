@@ -24,10 +24,9 @@ def shipped(root: Path) -> list[Path]:
 
 def measure(path: Path) -> dict:
     """One scenario: its master configuration, co-simulation and reference RMS body acceleration."""
-    from ..engine import scenario
     from . import cosim, metrics, reference
 
-    sc = scenario.load(path)
+    sc = cosim.load(path)
     co, ref = cosim.simulate(sc), reference.simulate(sc)
     row = {"scenario": path.stem, "step": sc.step, "extrapolation": sc.extrapolation}
     for key, r in (("cosim", co), ("reference", ref)):

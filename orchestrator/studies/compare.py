@@ -84,10 +84,10 @@ def _reductions(results: dict):
 
 def tuned_scenario(sc: Scenario, tuned: Path, controller: str = "controller") -> Scenario:
     """``sc`` with the controller parameters of the scenario file ``tuned`` (a ``pneucosim tune`` result)."""
-    from ..engine import scenario
+    from . import cosim
 
     params = {k: dict(v) for k, v in sc.parameters.items()}
-    params[controller] = {**params.get(controller, {}), **scenario.load(tuned).parameters.get(controller, {})}
+    params[controller] = {**params.get(controller, {}), **cosim.load(tuned).parameters.get(controller, {})}
     return sc.with_changes(parameters=params, name=f"{sc.name}-tuned")
 
 

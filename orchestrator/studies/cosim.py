@@ -15,11 +15,12 @@ import numpy as np
 
 from ..engine import cosimulation as engine
 from ..engine import domain, recorder
+from ..engine import scenario as scenario_file
 from ..engine.cosimulation import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
 from ..engine.scenario import Scenario
 from ..engine.system import SystemDescription
 from . import limits as _limits
-from . import models
+from . import models, regress_section
 
 #: the controller's counters (any instance's) -> the event they name
 _COUNTERS = (("ppf_violations", "ppf_bound_violated"), ("guard_active", "thetaG_guard_active"))
@@ -48,6 +49,17 @@ class PneucosimDomain(domain.Domain):
 
     def parameters(self, model, bound, overrides):
         return models.effective_parameters(model, bound, overrides)
+
+    STUDIES = (regress_section.NAME,)
+
+    def study_problems(self, name, table, system, mds):
+        return regress_section.problems(table, system, mds)
+
+    def recorded(self, model, outputs):
+        """Of pneucosim's models the outputs ``models.RECORD`` names; of any other, every one."""
+        if model in models.RECORD:
+            return [name for name in models.RECORD[model] if name in outputs]
+        return super().recorded(model, outputs)
 
     def coerce(self, model, variables, values, where):
         if model in models.PARAMS:
@@ -126,6 +138,12 @@ DOMAIN = PneucosimDomain()
 
 def versions() -> dict:
     return domain.versions(DOMAIN)
+
+
+def load(path, *, build: bool = True) -> Scenario:
+    """``engine.scenario.load`` with pneucosim's domain: a file that names no outputs records the paper
+    loop's (``models.RECORD``); ``build``: its FMUs built first where missing or stale."""
+    return scenario_file.load(path, domain=DOMAIN, build=build)
 
 
 def load_system(scenario: Scenario, *, build: bool = True):

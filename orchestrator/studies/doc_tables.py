@@ -41,13 +41,13 @@ def block(name: str, prefix: str = "regress:") -> re.Pattern:
 
 def measure(name: str, root: Path = ROOT) -> str:
     """The table of ``TABLES[name]``, measured now."""
-    from ..engine import scenario as scenario_file
-    from . import regress
+    from . import cosim, regress
 
     _, path, steps, horizon, study = TABLES[name]
-    sc = scenario_file.load(root / "scenarios" / path)
-    steps = list(steps or sc.regress_steps)
-    sc = sc.with_changes(stop_time=sc.start_time + (horizon or sc.regress_horizon or sc.stop_time))
+    sc = cosim.load(root / "scenarios" / path)
+    settings = regress.settings(sc)
+    steps = list(steps or settings.steps)
+    sc = sc.with_changes(stop_time=sc.start_time + (horizon or settings.horizon or sc.stop_time))
     if study == "methods":
         return regress.methods_table(regress.methods(sc, steps), wall=False)
     return regress.table(regress.regress(sc, steps), wall=False)

@@ -1,5 +1,6 @@
 """What the orchestrator knows of pneucosim's own FMUs: their parameter dataclasses, so that scenario
-parameters are validated before anything is loaded (the FMUs check them again at initialization)."""
+parameters are validated before anything is loaded (the FMUs check them again at initialization), and the
+outputs a scenario records when it names none."""
 
 from __future__ import annotations
 
@@ -16,6 +17,29 @@ PARAMS = {
     "ProportionalValve": ValveParams,
     "RoadProfile": RoadParams,
     "AdaptiveFuzzyController": ControllerGains,
+}
+
+#: model -> the outputs a scenario that names no ``output.variables`` records, in this order (the paper loop's
+#: components in its order give every run's ``results.csv`` columns)
+RECORD = {
+    "RoadProfile": ("z_r",),
+    "PneumaticQuarterCar": ("z_s", "zdot_s", "z_u", "zdot_u", "P", "zddot_s", "x5", "F_t", "RSD", "RTF", "L"),
+    "AdaptiveFuzzyController": (
+        "u",
+        "e1",
+        "ppf_lower",
+        "ppf_upper",
+        "xhat1",
+        "xhat2",
+        "xhat5",
+        "ghat",
+        "theta2_norm",
+        "theta3_norm",
+        "thetaG_norm",
+        "ppf_violations",
+        "guard_active",
+    ),
+    "ProportionalValve": ("u_applied", "mdot"),
 }
 
 

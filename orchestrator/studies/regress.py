@@ -3,6 +3,7 @@
 For each step ``h`` the scenario is co-simulated (its algorithm, zero-order hold) and compared with one
 reference solution on the common output grid (the largest step). Reported per variable: max and RMS error,
 and the observed convergence order between successive steps, ``log(e_i/e_{i+1}) / log(h_i/h_{i+1})``.
+Its defaults come of the scenario's ``[regress]`` section (``regress_section.py``, ``settings``).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from ..engine.runfolder import checkpoint
 from ..engine.scenario import Scenario
 from . import cosim, reference
+from .regress_section import Settings, settings  # noqa: F401 (this module's interface: its [regress] section)
 
 VARIABLES = ("plant.z_s", "plant.zddot_s", "plant.P", "controller.u")
 

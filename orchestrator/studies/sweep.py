@@ -46,10 +46,9 @@ def run_case(p: dict, case: dict, axes: list, metric_names: list, stop_time) -> 
     t0 = time.perf_counter()
     row = {"case": case["case"], **case["values"], "status": "failed", "error": ""}
     try:
-        from ..engine import scenario
         from . import cosim, metrics
 
-        sc = scenario.load(materialise(p))
+        sc = cosim.load(materialise(p), build=False)
         params = {k: dict(v) for k, v in sc.parameters.items()}
         for name, comp, par in axes:
             params.setdefault(comp, {})[par] = case["values"][name]
@@ -73,11 +72,10 @@ def _axes(sweep: Sweep) -> list:
 def check_axes(sweep: Sweep) -> None:
     """Every axis names a component of the base scenario's system and a parameter of that FMU: refused
     (``ScenarioError``, exit 2) before any case starts, rather than as every case failing."""
-    from ..engine import scenario
     from ..engine.errors import ScenarioError
     from . import cosim
 
-    system, mds, _ = cosim.load_system(scenario.load(sweep.base))
+    system, mds, _ = cosim.load_system(cosim.load(sweep.base))
     problems = []
     for a in sweep.axes:
         if a.component not in mds:
@@ -98,10 +96,9 @@ def context(sweep: Sweep) -> str:
     """What every case of ``sweep`` shares, as a hash: the base scenario's text, the system's, every FMU's
     content, the stop time, the metrics asked and the axes (name -> component.parameter). A case's identity is
     this and its values: a change to any of them makes the old result stale, never silently reused."""
-    from ..engine import scenario
     from . import cosim
 
-    base = scenario.load(sweep.base)
+    base = cosim.load(sweep.base)
     system, _, _ = cosim.load_system(base)
     h = hashlib.sha256()
     for part in (

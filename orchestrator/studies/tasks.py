@@ -16,12 +16,11 @@ from pathlib import Path
 
 def scenario_payload(path: Path) -> dict:
     """The scenario at ``path`` and its system, with the FMU files as bytes, self-contained for any worker."""
-    from ..engine import scenario
     from ..engine.system import ssd_text
     from . import cosim
 
     path = Path(path)
-    base = scenario.load(path)
+    base = cosim.load(path)
     system, mds, params = cosim.load_system(base)  # builds our FMUs if needed; checks everything once
     fmus = {c.name: c.source.read_bytes() for c in system.components}
     return {

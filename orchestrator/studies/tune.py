@@ -286,11 +286,10 @@ def load(path, overrides: dict | None = None) -> Tuning:
 def _against_base(t: Tuning, where, *, base_problems: bool = True) -> list[str]:
     """The tuning's problems that need its base scenario: the base itself, the parameters (Real parameters of
     the component) and the finer step (a valid step of the base)."""
-    from ..engine import scenario
     from . import cosim
 
     try:
-        sc = scenario.load(t.base)
+        sc = cosim.load(t.base)
         _, mds, _ = cosim.load_system(sc)
     except ScenarioError as exc:
         if not base_problems:  # the scenario given on the command line: its own error, as `run` gives it
@@ -328,14 +327,13 @@ def _runs(t: Tuning, sc):
 
 def evaluate(p: dict, case: dict, t: Tuning) -> dict:
     """One candidate, anywhere (a Dask task): its runs' metrics and score; never raises."""
-    from ..engine import scenario
     from . import cosim, metrics, reference
     from .tasks import materialise
 
     t0 = time.perf_counter()
     row = {"case": case["case"], **case["values"], "status": "failed", "error": "", "score": None}
     try:
-        sc = scenario.load(materialise(p))
+        sc = cosim.load(materialise(p), build=False)
         params = {k: dict(v) for k, v in sc.parameters.items()}
         params.setdefault(t.component, {}).update(case["values"])
         record = tuple(

@@ -142,13 +142,12 @@ class _Escape(BaseException):
 def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, payload=None) -> dict:
     """Tune; write the results into ``out_dir``; return the summary (``tuning.json``). ``payload``: the
     base scenario's ``scenario_payload`` where the caller has it already."""
-    from ..engine import scenario
     from . import cosim
 
     out_dir = Path(out_dir)
     p = payload if payload is not None else scenario_payload(t.base)
     ctx = context(t, p)
-    _, mds, params = cosim.load_system(scenario.load(t.base))
+    _, mds, params = cosim.load_system(cosim.load(t.base))
     base_values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
     base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
     g = _Generations(t, ctx, p, _read_log(out_dir / LOG, ctx), out_dir, workers=workers, scheduler=scheduler)
