@@ -98,6 +98,8 @@ CONTROLLER_MODULES = (
     "baselines",
     "lqr",
     "variants",
+    "kernels",
+    "stepper",
     "core",
 )
 _BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py", "fmus/units.py")

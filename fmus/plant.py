@@ -200,18 +200,39 @@ def outputs(t: float, x, u, p: PlantParams) -> list[float]:
     ]
 
 
+class PythonPlant:
+    """The plant's step in Python: the specification that the compiled kernel repeats."""
+
+    def advance(self, t: float, x, dt: float, u, p: PlantParams) -> list[float]:
+        """``integrators.rk4`` of ``rhs`` over ``dt`` [s] in sub-steps of at most ``p.max_internal_step``,
+        then ``check_state``.
+
+        C twin: ``pnc_plant_advance`` (fmus/native/kernels.c).
+        """
+        x_new = rk4(rhs, t, x, dt, substeps(dt, p.max_internal_step), u, p)
+        check_state(t + dt, x_new, p)
+        return x_new
+
+
+class NativePlant:
+    """The plant's step in the compiled kernel, with ``PythonPlant``'s bits. A step it cannot finish (the
+    bellow collapsed inside a sub-step) is redone in Python, which raises with the full message."""
+
+    def __init__(self, lib):
+        self._advance, self._python = lib.pnc_plant_advance, PythonPlant()
+
+    def advance(self, t: float, x, dt: float, u, p: PlantParams) -> list[float]:
+        arr, xs = native.params_array(p, "plant"), native.doubles(x)
+        if self._advance(arr, t, xs, dt, native.doubles(u)) != 0:
+            return self._python.advance(t, x, dt, u, p)
+        x_new = xs[:5]
+        check_state(t + dt, x_new, p)
+        return x_new
+
+
 def advance(t: float, x, dt: float, u, p: PlantParams) -> list[float]:
     """Advance the plant over one communication step with inputs held; checks the state afterwards.
 
-    In the compiled kernel where it loads (the same bits); a step it cannot finish (the bellow collapsed
-    inside a sub-step) is redone here, which raises with the full message."""
-    arr = native.params_array(p, "plant")
-    if arr is not None:
-        xs = native.doubles(x)
-        if native.library().pnc_plant_advance(arr, t, xs, dt, native.doubles(u)) == 0:
-            x_new = xs[:5]
-            check_state(t + dt, x_new, p)
-            return x_new
-    x_new = rk4(rhs, t, x, dt, substeps(dt, p.max_internal_step), u, p)
-    check_state(t + dt, x_new, p)
-    return x_new
+    On the backend chosen once for the process (``fmus.native.backend``): ``NativePlant`` where the kernels
+    load, else ``PythonPlant``; the same bits either way."""
+    return native.backend(PythonPlant, NativePlant).advance(t, x, dt, u, p)

@@ -26,6 +26,10 @@ under a lock, so concurrent processes neither see a partial library nor compile 
 
 ``PNEUCOSIM_KERNELS`` chooses: ``auto`` (default: native when it loads, else Python), ``native`` (an
 error if it cannot load) or ``python`` (the pure-Python path, for comparison).
+
+A model holds two backends behind the same calls, a Python one (the specification) and a native one over
+the library (``controller/kernels.py``, ``fmus/plant.py``); ``backend`` chooses between them once, where the
+library loads, so that no function of a model asks which path it is on.
 """
 
 from __future__ import annotations
@@ -102,7 +106,7 @@ _CHECK_SYMBOLS = (
 )
 
 _LOAD_LOCK = threading.Lock()
-_state = {"mode": None, "lib": None, "why": None, "loaded": False}
+_state = {"mode": None, "lib": None, "why": None, "loaded": False, "backends": {}}
 
 
 class KernelError(RuntimeError):
@@ -432,6 +436,7 @@ def select(m: str) -> None:
     if m not in MODES:
         raise KernelError(f"kernel mode {m!r}: must be one of {', '.join(MODES)}")
     _state["mode"] = m
+    _state["backends"] = {}  # chosen again, for this mode
 
 
 def library():
@@ -450,6 +455,20 @@ def library():
     if _state["lib"] is None and m == "native":
         raise KernelError(f"PNEUCOSIM_KERNELS=native, but the kernels cannot be loaded: {_state['why']}")
     return _state["lib"]
+
+
+def backend(python, native):
+    """A model's backend for this process: ``native(library)`` where the kernels load, else ``python()``.
+
+    Chosen on a model's first call, after the library loads (or fails to, under ``library``'s rules), and
+    kept until ``select`` sets another mode: ``python`` and ``native`` are the two backend classes, with the
+    same calls and the same bits.
+    """
+    chosen = _state["backends"].get(python)
+    if chosen is None:
+        lib = library()
+        chosen = _state["backends"][python] = python() if lib is None else native(lib)
+    return chosen
 
 
 def describe() -> str:
