@@ -309,7 +309,7 @@ static double lqr_law(const double *x, const double *y, const Gains *g)
     return lqr_valve_inverse(v, g);
 }
 
-/* ---- controller/core.py --------------------------------------------------------------------------- */
+/* ---- controller/kernels.py PythonKernels ------------------------------------------------------------ */
 
 static int n_states(int variant)
 {
@@ -343,9 +343,9 @@ static void controller_rhs(int variant, double t, const double *x, const double 
     }
 }
 
-/* core.advance: RK4 sub-steps of at most max_internal_step over dt, y held; the state in x is replaced,
- * counts[0] and counts[1] get the sub-steps that started with the PPF bound broken and the guard active,
- * and h_out the sub-step. Returns 1 if the state became non-finite. */
+/* PythonKernels.advance: RK4 sub-steps of at most max_internal_step over dt, y held; the state in x is
+ * replaced, counts[0] and counts[1] get the sub-steps that started with the PPF bound broken and the guard
+ * active, and h_out the sub-step. Returns 1 if the state became non-finite. */
 int pnc_controller_advance(int variant, const double *gp, double *x, const double *y, double t, double dt,
                            long *counts, double *h_out)
 {
@@ -386,7 +386,7 @@ int pnc_controller_advance(int variant, const double *gp, double *x, const doubl
     return 0;
 }
 
-/* core.continuous: (u, dx/dt) */
+/* PythonKernels.continuous: (u, dx/dt) */
 int pnc_controller_continuous(int variant, const double *gp, const double *x, const double *y, double t,
                               double *u, double *d)
 {
@@ -395,7 +395,7 @@ int pnc_controller_continuous(int variant, const double *gp, const double *x, co
     return 0;
 }
 
-/* core.outputs, its first 11 diagnostics: u, e1, ppf_lower, ppf_upper, xhat (3), norms (3), ghat */
+/* PythonKernels.outputs, its first 11 diagnostics: u, e1, ppf_lower, ppf_upper, xhat (3), norms (3), ghat */
 int pnc_controller_outputs(int variant, const double *gp, const double *x, const double *y, double t,
                            double *out)
 {
@@ -438,7 +438,7 @@ int pnc_controller_outputs(int variant, const double *gp, const double *x, const
     return 0;
 }
 
-/* core.flags: whether the PPF bound (40) is broken and the theta_G guard active at one instant */
+/* PythonKernels.flags: whether the PPF bound (40) is broken and the theta_G guard active at one instant */
 int pnc_controller_flags(int variant, const double *gp, const double *x, const double *y, double t, int *flags)
 {
     double d[MAX_STATES], u;
@@ -502,6 +502,7 @@ failed:
     return 1;
 }
 
+/* plant.PythonPlant.advance, its check_state left to the caller */
 int pnc_plant_advance(const double *pp, double t, double *x, double dt, const double *u)
 {
     return plant_advance((const Plant *)pp, t, x, dt, u, NULL, NULL) != 0;
@@ -533,7 +534,7 @@ static double mass_flow(double v, double P, const Valve *p)
     return factor * p->q_as * v;
 }
 
-/* ---- orchestrator/reference.py ClosedLoop.rhs ----------------------------------------------------- */
+/* ---- orchestrator/studies/closed_loop.py ClosedLoop.python_rhs -------------------------------------- */
 
 /* dX/dt of X = [plant (5) | spool (1) | controller ODE] with the road (z_r, zdot_r) at t; 1 where the
  * plant's right-hand side raises */
@@ -580,7 +581,7 @@ int pnc_loop_rhs(int variant, const double *pp, const double *vp, const double *
 enum { RK_STAGES = 12, RK_EXTENDED = 16, RK_POWER = 7, MAX_X = 64 };
 enum { ROAD_FLAT = 0, ROAD_SINE = 1, ROAD_BUMP = 2, ROAD_CALLBACK = 3, ROAD_ISO = 4 };
 
-/* fmus/road.py _iso_sum and _iso_sum_sin: an ISO 8608 road at t from its packed coefficients
+/* fmus/road.py _iso_sum, with cos and with sin: an ISO 8608 road at t from its packed coefficients
  * [n, offset, amp[n], amp*omega[n], omega[n], phase[n]]. Each sum runs in index order, one term at a
  * time, as the Python loops do: no reduction whose order a compiler or a CPU could choose. The two sums
  * are separate loops so that cos and sin are the C library's cos and sin, as Python's math module calls. */
