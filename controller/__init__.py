@@ -12,7 +12,7 @@ No FMI here: ``fmus/adaptive_fuzzy_controller_fmu.py`` wraps this package.
 """
 
 from .core import DIAGNOSTICS, ControllerState, Stepper, advance, init, measurement, outputs, step
-from .params import VARIANTS, ControllerGains, table2
+from .params import VARIANTS, ControllerGains
 
 __all__ = [
     "DIAGNOSTICS",
@@ -25,5 +25,4 @@ __all__ = [
     "measurement",
     "outputs",
     "step",
-    "table2",
 ]

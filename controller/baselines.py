@@ -121,8 +121,8 @@ def cfc_rhs(t: float, x, y, g: ControllerGains) -> list[float]:
 
 
 def cfc_derivatives(x, law: CfcLaw, g: ControllerGains) -> list[float]:
-    d1 = command_filter.rhs(x[0], x[1], law.alpha1, g.rho_m, g.o_m)
-    d2 = command_filter.rhs(x[2], x[3], law.alpha2, g.rho_m, g.o_m)
+    d1 = command_filter.rhs(x[0], x[1], law.alpha1, g.rho_m, g.o_m_cfc)
+    d2 = command_filter.rhs(x[2], x[3], law.alpha2, g.rho_m, g.o_m_cfc)
     mu1, mu2, mu3 = x[4], x[5], x[6]
     dmu1 = -g.k1 * mu1 + mu2 + (law.x2c - law.alpha1)
     dmu2 = -g.k2 * mu2 - mu1 + mu3 + (law.x3c - law.alpha2)

@@ -1,7 +1,9 @@
 """Controller gains: Table 2 of the paper, the PPF constants of Section IV, fuzzy sets and nominal model.
 
 Readings of docs/model.md: Table 2's ``varsigma`` row is both ``varsigma_i`` in (59)/(71) and the leakage
-``xi_i``; "sigma_m = 0.5" is the command-filter damping ``o_m``.
+``xi_i``; the proposed design's "sigma_m = 0.5" is its command-filter damping ``o_m``. Table 2 gives Back-CFC
+a damping of its own, ``o_m = 0``: the parameter ``o_m_cfc``, so that every variant's Table 2 values are the
+defaults of the component itself (the FMU alone, ``variant = "back_cfc"``, is Table 2's Back-CFC).
 """
 
 from __future__ import annotations
@@ -34,7 +36,12 @@ class ControllerGains:
     varpi2: float = param(5.0, "serial-parallel gain varpi_2, eq. (35) [1/s]")
     varpi3: float = param(5.0, "serial-parallel gain varpi_3, eq. (35) [1/s]")
     rho_m: float = param(300.0, "command filter bandwidth rho_m, eq. (19) [rad/s]")
-    o_m: float = param(0.5, "command filter damping o_m, eq. (19) (Table 2's sigma_m; Back-CFC uses 0) [-]")
+    o_m: float = param(
+        0.5, "command filter damping o_m, eq. (19), of the proposed controller (Table 2's sigma_m) [-]"
+    )
+    o_m_cfc: float = param(
+        0.0, "command filter damping o_m, eq. (19), of Back-CFC (Table 2: 0, undamped) [-]"
+    )
     varsigma2: float = param(0.3, "varsigma_2 in (59), also the leakage xi_2 [-]")
     varsigma3: float = param(0.2, "varsigma_3 in (71), also the leakage xi_3 [-]")
     varsigmaG: float = param(0.6, "leakage xi_G in (72) [-]")
@@ -141,6 +148,7 @@ class ControllerGains:
         "variant": ("choice", VARIANTS),
         "x5_source": ("choice", X5_SOURCES),
         "o_m": ("range", 0.0, 1.0),
+        "o_m_cfc": ("range", 0.0, 1.0),
         "kappa": ("range", 1.0, 2.0),
         "max_internal_step": ("open", 0.0, 1.0),
     }
@@ -181,8 +189,3 @@ class ControllerGains:
     def x5_from_pressure(self) -> float:
         """1.0 where x5 is formed from the bellow pressure, 0.0 where the plant's is used (for the kernels)."""
         return 1.0 if self.x5_source == "pressure" else 0.0
-
-
-def table2(variant: str) -> dict:
-    """Gains where Table 2 gives a variant values other than the dataclass defaults (Back-CFC: ``o_m = 0``)."""
-    return {"back_cfc": {"o_m": 0.0}}.get(variant, {})

@@ -9,7 +9,7 @@ from pneucosim.fmus import plant, road, valve
 
 def run(variant: str, t_end: float = 10.0, h: float = 1e-3, **gains):
     """Jacobi-like sampled loop with zero-order holds; returns a dict of arrays and the final state."""
-    g = ctl.ControllerGains(variant=variant, **{**ctl.table2(variant), **gains})
+    g = ctl.ControllerGains(variant=variant, **gains)
     pp, vp, r = plant.PlantParams(), valve.ValveParams(), road.Road(road.RoadParams())
     x = plant.initial_state(pp)
     zr = r(0.0)

@@ -25,7 +25,7 @@ def test_recorded_input_reproduces_in_process_command(fmu_dir, variant):
     z = rec["z_s"]
     signal = np.zeros(len(z), dtype=[("time", float), ("z_s", float)])
     signal["time"], signal["z_s"] = rec["t"], z
-    start = {"variant": variant, **ctl.table2(variant)}
+    start = {"variant": variant}
     result = simulate_fmu(
         str(fmu_dir / "AdaptiveFuzzyController.fmu"),
         stop_time=rec["t"][-1],
@@ -87,3 +87,55 @@ def test_get_set_fmu_state_replays_identically(fmu_dir):
         assert np.any(first[:, 4] > 0)  # the adaptive weights really moved, so the state was non-trivial
     finally:
         s.close()
+
+
+@pytest.fixture(scope="module")
+def native_fmu_dir(tmp_path_factory):
+    """The native FMUs, built for this module (about 6 s)."""
+    from pneucosim.fmus import native_build
+
+    out = tmp_path_factory.mktemp("native")
+    native_build.build(out)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["pythonfmu", "native"])
+@pytest.mark.parametrize("variant", ctl.VARIANTS)
+def test_the_controller_fmu_alone_gives_the_command_of_pneucosim_run(request, kind, variant):
+    """A tool that loads the controller FMU and sets nothing but ``variant`` gets the controller ``pneucosim
+    run`` runs: each variant's Table 2 values are the FMU's own defaults, applied by no layer above it. The
+    FMU is driven with fmpy alone by the plant outputs the run recorded (zero-order hold, so the run's
+    controller saw exactly these), on the run's time grid; every command is the run's, bit for bit."""
+    import pneucosim
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    run = pneucosim.run(
+        "scenarios/paper-sine.toml", stop_time=0.1, extrapolation="zoh",
+        parameters={"controller": {"variant": variant}},
+    )  # fmt: skip
+    folder = request.getfixturevalue("native_fmu_dir" if kind == "native" else "fmu_dir")
+    fmu = folder / "AdaptiveFuzzyController.fmu"
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inputs = ["z_s", "zdot_s", "z_u", "zdot_u", "x5", "P"]
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=
+                      md.coSimulation.modelIdentifier, instanceName="alone")  # fmt: skip
+    slave.instantiate()
+    try:
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.setString([vr["variant"]], [variant])
+        y = np.column_stack([run.signals[f"plant.{n}"] for n in inputs])
+        slave.setReal([vr[n] for n in inputs], list(y[0]))
+        slave.exitInitializationMode()
+        u = [slave.getReal([vr["u"]])[0]]
+        t = run.signals["time"]
+        for k in range(len(t) - 1):
+            slave.setReal([vr[n] for n in inputs], list(y[k]))
+            slave.doStep(currentCommunicationPoint=t[k], communicationStepSize=t[k + 1] - t[k])
+            u.append(slave.getReal([vr["u"]])[0])
+    finally:
+        slave.terminate()
+        slave.freeInstance()
+    np.testing.assert_array_equal(np.array(u), run.signals["controller.u"])

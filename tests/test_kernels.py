@@ -42,7 +42,7 @@ def both_paths():
 
 def _states(variant: str, rng: random.Random, n: int):
     """``n`` controller states, measurements and times around the variant's initial state."""
-    g = ctl.ControllerGains(variant=variant, **ctl.table2(variant))
+    g = ctl.ControllerGains(variant=variant)
     s0 = core.init(g, (0.05, 0.0, 0.0, 0.0, 0.0), 0.0)
     for _ in range(n):
         scale = 1e-3 if rng.random() < 0.5 else 1.0  # small ones keep the LQR inside the valve's range
@@ -74,7 +74,7 @@ def test_controller_kernel_gives_the_python_bits(variant, both_paths):
 
 @pytest.mark.parametrize("variant", ctl.VARIANTS)
 def test_the_stepper_an_fmu_holds_is_the_functions_step_for_step(variant, both_paths):
-    g = ctl.ControllerGains(variant=variant, **ctl.table2(variant))
+    g = ctl.ControllerGains(variant=variant)
     rng = random.Random(f"stepper-{variant}")
     ys = [tuple(rng.uniform(-0.05, 0.05) for _ in range(4)) + (rng.uniform(-5, 5),) for _ in range(60)]
     trace = {}
@@ -159,7 +159,7 @@ def test_reference_rhs_gives_the_python_bits(variant, tau, x5_source, both_paths
         plant.PlantParams(),
         valve.ValveParams(tau=tau),
         reference.road.RoadParams(),
-        ctl.ControllerGains(variant=variant, x5_source=x5_source, **ctl.table2(variant)),
+        ctl.ControllerGains(variant=variant, x5_source=x5_source),
         {r: r for r in reference.ROLES.values()},
     )
     rng = random.Random(f"rhs-{variant}-{tau}")

@@ -97,10 +97,10 @@ static double dot(const double *theta, const double *s, int n)
 
 /* ---- controller/command_filter.py ----------------------------------------------------------------- */
 
-static void filter_rhs(double xi_1, double xi_2, double alpha, const Gains *g, double *d)
+static void filter_rhs(double xi_1, double xi_2, double alpha, double o_m, const Gains *g, double *d)
 {
     d[0] = g->rho_m * xi_2;
-    d[1] = -2.0 * g->rho_m * g->o_m * xi_2 - g->rho_m * (xi_1 - alpha);
+    d[1] = -2.0 * g->rho_m * o_m * xi_2 - g->rho_m * (xi_1 - alpha);
 }
 
 /* ---- controller/proposed.py ----------------------------------------------------------------------- */
@@ -171,8 +171,8 @@ static void proposed_derivatives(const double *x, const Law *L, const Gains *g, 
     d[3] = xh[1] + g->varpi1 * (xh[0] - xhh[0]);
     d[4] = xh[2] + L->f2 + g->varpi2 * (xh[1] - xhh[1]);
     d[5] = gu + L->f3 + g->varpi3 * (xh[2] - xhh[2]);
-    filter_rhs(x[6], x[7], L->alpha1, g, d + 6);
-    filter_rhs(x[8], x[9], L->alpha2, g, d + 8);
+    filter_rhs(x[6], x[7], L->alpha1, g->o_m, g, d + 6);
+    filter_rhs(x[8], x[9], L->alpha2, g->o_m, g, d + 8);
     double x3c = x[8];
     d[10] = -g->k2 * x[10] + x[11] + (x3c - L->alpha2);
     d[11] = -g->k3 * x[11] - x[10];
@@ -262,8 +262,8 @@ static void cfc_law(CfcLaw *L, const double *x, const double *y, const Gains *g)
 
 static void cfc_derivatives(const double *x, const CfcLaw *L, const Gains *g, double *d)
 {
-    filter_rhs(x[0], x[1], L->alpha1, g, d);
-    filter_rhs(x[2], x[3], L->alpha2, g, d + 2);
+    filter_rhs(x[0], x[1], L->alpha1, g->o_m_cfc, g, d);
+    filter_rhs(x[2], x[3], L->alpha2, g->o_m_cfc, g, d + 2);
     double mu1 = x[4], mu2 = x[5], mu3 = x[6];
     d[4] = -g->k1 * mu1 + mu2 + (L->x2c - L->alpha1);
     d[5] = -g->k2 * mu2 - mu1 + mu3 + (L->x3c - L->alpha2);

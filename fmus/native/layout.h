@@ -19,11 +19,11 @@ typedef struct { /* fmus/road.py RoadParams: numeric fields in order */
 
 typedef struct { /* controller/params.py ControllerGains: numeric fields in order, then g3_nominal, ppf_offset, x5_from_pressure */
     double k1, k2, k3, a1, a2, a3, varpi1, varpi2, varpi3, rho_m;
-    double o_m, varsigma2, varsigma3, varsigmaG, omega2, omega3, omegaG, lambda_0, lambda_inf, gamma;
-    double tau_min, tau_max, s_x1, s_x2, s_x5, guard_fraction, ppf_margin, m_s0, m_u, k_s;
-    double c_a, k_st, c_at, z_as0, kappa, R, T, q_as, g, P_atm;
-    double A_as, lqr_k1, lqr_k2, lqr_k3, lqr_k4, lqr_k5, lqr_k6, valve_u_L, valve_k_a, valve_k_b;
-    double valve_q_a, valve_q_b, max_internal_step;
+    double o_m, o_m_cfc, varsigma2, varsigma3, varsigmaG, omega2, omega3, omegaG, lambda_0, lambda_inf;
+    double gamma, tau_min, tau_max, s_x1, s_x2, s_x5, guard_fraction, ppf_margin, m_s0, m_u;
+    double k_s, c_a, k_st, c_at, z_as0, kappa, R, T, q_as, g;
+    double P_atm, A_as, lqr_k1, lqr_k2, lqr_k3, lqr_k4, lqr_k5, lqr_k6, valve_u_L, valve_k_a;
+    double valve_k_b, valve_q_a, valve_q_b, max_internal_step;
     double g3_nominal, ppf_offset, x5_from_pressure;
 } Gains;
 
@@ -154,71 +154,72 @@ static const PncVariable PNC_VARIABLES_AdaptiveFuzzyController[] = {
     {"varpi3", PNC_REAL, PNC_PARAMETER, 5.0, NULL, 8, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 9 */
     {"rho_m", PNC_REAL, PNC_PARAMETER, 300.0, NULL, 9, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 10 */
     {"o_m", PNC_REAL, PNC_PARAMETER, 0.5, NULL, 10, PNC_RULE_RANGE, 0.0, 1.0, NULL}, /* vr 11 */
-    {"varsigma2", PNC_REAL, PNC_PARAMETER, 0.3, NULL, 11, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 12 */
-    {"varsigma3", PNC_REAL, PNC_PARAMETER, 0.2, NULL, 12, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 13 */
-    {"varsigmaG", PNC_REAL, PNC_PARAMETER, 0.6, NULL, 13, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 14 */
-    {"omega2", PNC_REAL, PNC_PARAMETER, 0.5, NULL, 14, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 15 */
-    {"omega3", PNC_REAL, PNC_PARAMETER, 0.4, NULL, 15, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 16 */
-    {"omegaG", PNC_REAL, PNC_PARAMETER, 0.3, NULL, 16, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 17 */
-    {"lambda_0", PNC_REAL, PNC_PARAMETER, 0.058, NULL, 17, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 18 */
-    {"lambda_inf", PNC_REAL, PNC_PARAMETER, 0.0058, NULL, 18, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 19 */
-    {"gamma", PNC_REAL, PNC_PARAMETER, 2.2, NULL, 19, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 20 */
-    {"tau_min", PNC_REAL, PNC_PARAMETER, 0.98, NULL, 20, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 21 */
-    {"tau_max", PNC_REAL, PNC_PARAMETER, 0.98, NULL, 21, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 22 */
-    {"s_x1", PNC_REAL, PNC_PARAMETER, 0.05, NULL, 22, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 23 */
-    {"s_x2", PNC_REAL, PNC_PARAMETER, 0.5, NULL, 23, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 24 */
-    {"s_x5", PNC_REAL, PNC_PARAMETER, 5.0, NULL, 24, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 25 */
-    {"guard_fraction", PNC_REAL, PNC_PARAMETER, 0.1, NULL, 25, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 26 */
-    {"ppf_margin", PNC_REAL, PNC_PARAMETER, 1e-06, NULL, 26, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 27 */
-    {"m_s0", PNC_REAL, PNC_PARAMETER, 550.0, NULL, 27, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 28 */
-    {"m_u", PNC_REAL, PNC_PARAMETER, 60.0, NULL, 28, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 29 */
-    {"k_s", PNC_REAL, PNC_PARAMETER, 18000.0, NULL, 29, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 30 */
-    {"c_a", PNC_REAL, PNC_PARAMETER, 2600.0, NULL, 30, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 31 */
-    {"k_st", PNC_REAL, PNC_PARAMETER, 145000.0, NULL, 31, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 32 */
-    {"c_at", PNC_REAL, PNC_PARAMETER, 1200.0, NULL, 32, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 33 */
-    {"z_as0", PNC_REAL, PNC_PARAMETER, 0.18, NULL, 33, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 34 */
-    {"kappa", PNC_REAL, PNC_PARAMETER, 1.4, NULL, 34, PNC_RULE_RANGE, 1.0, 2.0, NULL}, /* vr 35 */
-    {"R", PNC_REAL, PNC_PARAMETER, 287.5, NULL, 35, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 36 */
-    {"T", PNC_REAL, PNC_PARAMETER, 293.15, NULL, 36, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 37 */
-    {"q_as", PNC_REAL, PNC_PARAMETER, 0.02, NULL, 37, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 38 */
-    {"g", PNC_REAL, PNC_PARAMETER, 9.81, NULL, 38, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 39 */
-    {"P_atm", PNC_REAL, PNC_PARAMETER, 101325.0, NULL, 39, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 40 */
-    {"A_as", PNC_REAL, PNC_PARAMETER, 0.0047, NULL, 40, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 41 */
-    {"lqr_k1", PNC_REAL, PNC_PARAMETER, -899.952451435388, NULL, 41, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 42 */
-    {"lqr_k2", PNC_REAL, PNC_PARAMETER, -118.55903708861945, NULL, 42, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 43 */
-    {"lqr_k3", PNC_REAL, PNC_PARAMETER, 141.52576322534668, NULL, 43, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 44 */
-    {"lqr_k4", PNC_REAL, PNC_PARAMETER, -44.06291661263773, NULL, 44, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 45 */
-    {"lqr_k5", PNC_REAL, PNC_PARAMETER, -9.851806252028585, NULL, 45, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 46 */
-    {"lqr_k6", PNC_REAL, PNC_PARAMETER, -1.1000000000001173, NULL, 46, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 47 */
-    {"valve_u_L", PNC_REAL, PNC_PARAMETER, 10.0, NULL, 47, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 48 */
-    {"valve_k_a", PNC_REAL, PNC_PARAMETER, 1.0, NULL, 48, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 49 */
-    {"valve_k_b", PNC_REAL, PNC_PARAMETER, 0.9, NULL, 49, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 50 */
-    {"valve_q_a", PNC_REAL, PNC_PARAMETER, 0.5, NULL, 50, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 51 */
-    {"valve_q_b", PNC_REAL, PNC_PARAMETER, 0.4, NULL, 51, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 52 */
-    {"max_internal_step", PNC_REAL, PNC_PARAMETER, 0.00025, NULL, 52, PNC_RULE_OPEN, 0.0, 1.0, NULL}, /* vr 53 */
-    {"x5_source", PNC_STRING, PNC_PARAMETER, 0.0, "pressure", -1, PNC_RULE_CHOICE, 0.0, 0.0, PNC_CHOICES_AdaptiveFuzzyController_x5_source}, /* vr 54 */
-    {"z_s", PNC_REAL, PNC_INPUT, 0.0, NULL, 0, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 55 */
-    {"zdot_s", PNC_REAL, PNC_INPUT, 0.0, NULL, 1, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 56 */
-    {"z_u", PNC_REAL, PNC_INPUT, 0.0, NULL, 2, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 57 */
-    {"zdot_u", PNC_REAL, PNC_INPUT, 0.0, NULL, 3, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 58 */
-    {"x5", PNC_REAL, PNC_INPUT, 0.0, NULL, 4, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 59 */
-    {"P", PNC_REAL, PNC_INPUT, 1249303.7234042552, NULL, 5, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 60 */
-    {"u", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 0, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 61 */
-    {"e1", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 1, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 62 */
-    {"ppf_lower", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 2, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 63 */
-    {"ppf_upper", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 3, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 64 */
-    {"xhat1", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 4, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 65 */
-    {"xhat2", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 5, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 66 */
-    {"xhat5", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 6, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 67 */
-    {"theta2_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 7, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 68 */
-    {"theta3_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 8, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 69 */
-    {"thetaG_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 9, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 70 */
-    {"ghat", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 10, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 71 */
-    {"ppf_violations", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 11, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 72 */
-    {"ppf_violation_time", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 12, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 73 */
-    {"guard_active", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 13, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 74 */
-    {"guard_active_time", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 14, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 75 */
+    {"o_m_cfc", PNC_REAL, PNC_PARAMETER, 0.0, NULL, 11, PNC_RULE_RANGE, 0.0, 1.0, NULL}, /* vr 12 */
+    {"varsigma2", PNC_REAL, PNC_PARAMETER, 0.3, NULL, 12, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 13 */
+    {"varsigma3", PNC_REAL, PNC_PARAMETER, 0.2, NULL, 13, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 14 */
+    {"varsigmaG", PNC_REAL, PNC_PARAMETER, 0.6, NULL, 14, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 15 */
+    {"omega2", PNC_REAL, PNC_PARAMETER, 0.5, NULL, 15, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 16 */
+    {"omega3", PNC_REAL, PNC_PARAMETER, 0.4, NULL, 16, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 17 */
+    {"omegaG", PNC_REAL, PNC_PARAMETER, 0.3, NULL, 17, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 18 */
+    {"lambda_0", PNC_REAL, PNC_PARAMETER, 0.058, NULL, 18, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 19 */
+    {"lambda_inf", PNC_REAL, PNC_PARAMETER, 0.0058, NULL, 19, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 20 */
+    {"gamma", PNC_REAL, PNC_PARAMETER, 2.2, NULL, 20, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 21 */
+    {"tau_min", PNC_REAL, PNC_PARAMETER, 0.98, NULL, 21, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 22 */
+    {"tau_max", PNC_REAL, PNC_PARAMETER, 0.98, NULL, 22, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 23 */
+    {"s_x1", PNC_REAL, PNC_PARAMETER, 0.05, NULL, 23, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 24 */
+    {"s_x2", PNC_REAL, PNC_PARAMETER, 0.5, NULL, 24, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 25 */
+    {"s_x5", PNC_REAL, PNC_PARAMETER, 5.0, NULL, 25, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 26 */
+    {"guard_fraction", PNC_REAL, PNC_PARAMETER, 0.1, NULL, 26, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 27 */
+    {"ppf_margin", PNC_REAL, PNC_PARAMETER, 1e-06, NULL, 27, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 28 */
+    {"m_s0", PNC_REAL, PNC_PARAMETER, 550.0, NULL, 28, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 29 */
+    {"m_u", PNC_REAL, PNC_PARAMETER, 60.0, NULL, 29, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 30 */
+    {"k_s", PNC_REAL, PNC_PARAMETER, 18000.0, NULL, 30, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 31 */
+    {"c_a", PNC_REAL, PNC_PARAMETER, 2600.0, NULL, 31, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 32 */
+    {"k_st", PNC_REAL, PNC_PARAMETER, 145000.0, NULL, 32, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 33 */
+    {"c_at", PNC_REAL, PNC_PARAMETER, 1200.0, NULL, 33, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 34 */
+    {"z_as0", PNC_REAL, PNC_PARAMETER, 0.18, NULL, 34, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 35 */
+    {"kappa", PNC_REAL, PNC_PARAMETER, 1.4, NULL, 35, PNC_RULE_RANGE, 1.0, 2.0, NULL}, /* vr 36 */
+    {"R", PNC_REAL, PNC_PARAMETER, 287.5, NULL, 36, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 37 */
+    {"T", PNC_REAL, PNC_PARAMETER, 293.15, NULL, 37, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 38 */
+    {"q_as", PNC_REAL, PNC_PARAMETER, 0.02, NULL, 38, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 39 */
+    {"g", PNC_REAL, PNC_PARAMETER, 9.81, NULL, 39, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 40 */
+    {"P_atm", PNC_REAL, PNC_PARAMETER, 101325.0, NULL, 40, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 41 */
+    {"A_as", PNC_REAL, PNC_PARAMETER, 0.0047, NULL, 41, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 42 */
+    {"lqr_k1", PNC_REAL, PNC_PARAMETER, -899.952451435388, NULL, 42, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 43 */
+    {"lqr_k2", PNC_REAL, PNC_PARAMETER, -118.55903708861945, NULL, 43, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 44 */
+    {"lqr_k3", PNC_REAL, PNC_PARAMETER, 141.52576322534668, NULL, 44, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 45 */
+    {"lqr_k4", PNC_REAL, PNC_PARAMETER, -44.06291661263773, NULL, 45, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 46 */
+    {"lqr_k5", PNC_REAL, PNC_PARAMETER, -9.851806252028585, NULL, 46, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 47 */
+    {"lqr_k6", PNC_REAL, PNC_PARAMETER, -1.1000000000001173, NULL, 47, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 48 */
+    {"valve_u_L", PNC_REAL, PNC_PARAMETER, 10.0, NULL, 48, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 49 */
+    {"valve_k_a", PNC_REAL, PNC_PARAMETER, 1.0, NULL, 49, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 50 */
+    {"valve_k_b", PNC_REAL, PNC_PARAMETER, 0.9, NULL, 50, PNC_RULE_POS, 0.0, 0.0, NULL}, /* vr 51 */
+    {"valve_q_a", PNC_REAL, PNC_PARAMETER, 0.5, NULL, 51, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 52 */
+    {"valve_q_b", PNC_REAL, PNC_PARAMETER, 0.4, NULL, 52, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 53 */
+    {"max_internal_step", PNC_REAL, PNC_PARAMETER, 0.00025, NULL, 53, PNC_RULE_OPEN, 0.0, 1.0, NULL}, /* vr 54 */
+    {"x5_source", PNC_STRING, PNC_PARAMETER, 0.0, "pressure", -1, PNC_RULE_CHOICE, 0.0, 0.0, PNC_CHOICES_AdaptiveFuzzyController_x5_source}, /* vr 55 */
+    {"z_s", PNC_REAL, PNC_INPUT, 0.0, NULL, 0, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 56 */
+    {"zdot_s", PNC_REAL, PNC_INPUT, 0.0, NULL, 1, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 57 */
+    {"z_u", PNC_REAL, PNC_INPUT, 0.0, NULL, 2, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 58 */
+    {"zdot_u", PNC_REAL, PNC_INPUT, 0.0, NULL, 3, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 59 */
+    {"x5", PNC_REAL, PNC_INPUT, 0.0, NULL, 4, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 60 */
+    {"P", PNC_REAL, PNC_INPUT, 1249303.7234042552, NULL, 5, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 61 */
+    {"u", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 0, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 62 */
+    {"e1", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 1, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 63 */
+    {"ppf_lower", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 2, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 64 */
+    {"ppf_upper", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 3, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 65 */
+    {"xhat1", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 4, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 66 */
+    {"xhat2", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 5, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 67 */
+    {"xhat5", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 6, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 68 */
+    {"theta2_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 7, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 69 */
+    {"theta3_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 8, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 70 */
+    {"thetaG_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 9, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 71 */
+    {"ghat", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 10, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 72 */
+    {"ppf_violations", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 11, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 73 */
+    {"ppf_violation_time", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 12, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 74 */
+    {"guard_active", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 13, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 75 */
+    {"guard_active_time", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 14, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 76 */
 };
-enum { PNC_N_VARIABLES_AdaptiveFuzzyController = 76, PNC_N_INPUTS_AdaptiveFuzzyController = 6, PNC_FIRST_INPUT_AdaptiveFuzzyController = 55, PNC_N_OUTPUTS_AdaptiveFuzzyController = 15, PNC_FIRST_OUTPUT_AdaptiveFuzzyController = 61 };
+enum { PNC_N_VARIABLES_AdaptiveFuzzyController = 77, PNC_N_INPUTS_AdaptiveFuzzyController = 6, PNC_FIRST_INPUT_AdaptiveFuzzyController = 56, PNC_N_OUTPUTS_AdaptiveFuzzyController = 15, PNC_FIRST_OUTPUT_AdaptiveFuzzyController = 62 };
 
 #endif

@@ -47,9 +47,6 @@ class PneucosimDomain(domain.Domain):
     def prepare(self, system):
         prepare_fmus(system)
 
-    def parameters(self, model, bound, overrides):
-        return models.effective_parameters(model, bound, overrides)
-
     STUDIES = (regress_section.NAME,)
 
     def study_problems(self, name, table, system, mds):

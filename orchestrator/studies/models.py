@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ...controller.params import ControllerGains, table2
+from ...controller.params import ControllerGains
 from ...fmus.plant import PlantParams
 from ...fmus.road import RoadParams
 from ...fmus.validation import ParameterError
@@ -41,18 +41,6 @@ RECORD = {
     ),
     "ProportionalValve": ("u_applied", "mdot"),
 }
-
-
-def effective_parameters(model: str, bound: dict, overrides: dict) -> dict:
-    """SSD bindings, then Table 2's per-variant gains (controller), then the scenario's overrides."""
-    values = dict(bound)
-    if model == "AdaptiveFuzzyController":
-        variant = overrides.get("variant", bound.get("variant", ControllerGains.variant))
-        for k, v in table2(variant).items() if isinstance(variant, str) else ():
-            if k not in overrides and k not in bound:
-                values[k] = v
-    values.update(overrides)
-    return values
 
 
 #: the range of an FMI 2.0 Integer (fmi2Integer is a C int)
