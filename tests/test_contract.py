@@ -33,6 +33,10 @@ OURS = re.compile(r'File "' + re.escape(str(ROOT)) + r"/(api|fmus|controller|orc
 PAPER = ROOT / "scenarios" / "paper-sine.toml"
 SYSTEM = ROOT / "scenarios" / "paper-loop.ssd"
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: the command as a user types it: the launcher, which holds the signals back while the interpreter starts
+PNEUCOSIM = Path(sys.executable).parent / "pneucosim"
+#: whether this env can block signals as the launcher asks (GNU coreutils 9.0): then no start-up traceback
+BLOCKS = subprocess.run(["env", "--block-signal=INT", "true"], capture_output=True).returncode == 0
 
 
 def _scenario(folder: Path, stop: float) -> Path:
@@ -294,7 +298,7 @@ def _interrupt(tmp: Path, argv: list[str], signum: int, after: float):
     out = tmp / "out"
     env = {**os.environ, "TMPDIR": str(tmpdir)}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pneucosim.orchestrator.cli", *argv, "--out", str(out)],
+        [str(PNEUCOSIM), *argv, "--out", str(out)],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
@@ -330,11 +334,12 @@ def test_signals_at_random_moments_end_every_command_complete_or_marked(tmp_path
             name, signum, after = futures[fut]
             code, err, out, tmpdir = fut.result()
             where = f"{name}, {signal.Signals(signum).name} after {after:.2f} s: exit {code}\n{err[-2000:]}"
-            if "Traceback" in err:  # only the interpreter's own start-up (tests/test_signals_at_start.py)
-                assert not OURS.search(err) and ("<frozen site>" in err or "<frozen runpy>" in err), where
+            if "Traceback" in err:  # only the interpreter's own start-up (tests/test_signals_at_start.py),
+                assert not BLOCKS, where  # and only where the launcher cannot hold the signals back
+                assert not OURS.search(err) and "<frozen site>" in err, where
                 assert not out.exists(), where
                 continue
-            if code == -signum:  # before pneucosim's handlers existed (interpreter start-up): nothing written
+            if code == -signum:  # before the launcher handed over: nothing written
                 assert not out.exists(), where
                 continue
             assert code in (0, 128 + signum), where
@@ -360,7 +365,7 @@ def _own_session(argv: list[str], out: Path, tmpdir: Path, cwd: Path) -> subproc
     signal to it and every process it started (its local Dask workers among them), as Ctrl-C does."""
     tmpdir.mkdir(parents=True, exist_ok=True)
     return subprocess.Popen(
-        [sys.executable, "-m", "pneucosim.orchestrator.cli", *argv, "--out", str(out)],
+        [str(PNEUCOSIM), *argv, "--out", str(out)],
         env={**os.environ, "TMPDIR": str(tmpdir)},
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
