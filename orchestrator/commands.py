@@ -21,11 +21,11 @@ def _checked(path):
 
 
 def cmd_build(args) -> int:
-    from .. import workflows
+    from .. import building
 
     try:
-        paths = workflows.build(args.out, native=args.native, strict=args.strict)
-    except workflows.BuildError as exc:
+        paths = building.build(args.out, native=args.native, strict=args.strict)
+    except building.BuildError as exc:
         print(f"pneucosim build: {exc}", file=sys.stderr)
         return 1
     for path in paths:
@@ -138,17 +138,17 @@ def _parse_thresholds(items) -> dict:
 
 
 def cmd_regress(args) -> int:
-    from .. import workflows
+    from .. import comparisons
     from .studies import regress
 
     sc = _checked(args.scenario)
-    steps = workflows.check_steps(args.steps.split(","), "--steps") if args.steps else None
+    steps = comparisons.check_steps(args.steps.split(","), "--steps") if args.steps else None
     if args.horizon is not None and not (0 < args.horizon < math.inf):
         raise ScenarioError("--horizon", [f"{args.horizon!r}: must be a positive number of seconds"])
     thresholds = {**regress.settings(sc).thresholds, **_parse_thresholds(args.threshold)}
     out = Path(args.out) if args.out else default_out(f"{sc.name}-regress")
     progress = (lambda h: print(f"  h = {h:g} s done", file=sys.stderr)) if not args.quiet else None
-    table = workflows.regress(
+    table = comparisons.regress(
         sc, steps, args.horizon, methods=args.methods, out=out, overwrite=args.overwrite, progress=progress
     )
     print(regress.table(table.data))
@@ -165,7 +165,7 @@ def cmd_regress(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .. import workflows
+    from .. import comparisons
     from .studies import compare
 
     sc = _checked(args.scenario)
@@ -175,7 +175,7 @@ def cmd_compare(args) -> int:
         raise ScenarioError("--readme", [f"{args.readme!r}: no such file"])
     progress = (lambda v: print(f"  {v} done", file=sys.stderr)) if not args.quiet else None
     try:
-        table = workflows.compare(sc, variants, tuned=args.tuned, reference=not args.no_reference, out=out,
+        table = comparisons.compare(sc, variants, tuned=args.tuned, reference=not args.no_reference, out=out,
                                   overwrite=args.overwrite, progress=progress)  # fmt: skip
     except ScenarioError as exc:
         if exc.path == "variants":
