@@ -3,6 +3,7 @@ fields, and constructing one (``with_changes`` included) checks it as a whole.""
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import fields
 from pathlib import Path
@@ -24,6 +25,29 @@ def test_every_field_but_the_path_is_a_key_of_the_file_and_nothing_else_is():
         assert key in keys[section]
     assert sum(len(v) for k, v in keys.items() if k) == len([t for t in named.values() if t and "." in t])
     assert {"exchange", "time"} <= keys["master"]  # once two hand-kept lists, and "exchange" was refused
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("step", -1.0), ("step", "abc"), ("stop_time", float("nan")), ("algorithm", "rk4"), ("time_grid", 1)],
+)
+def test_a_field_s_rule_is_declared_once_and_the_file_and_the_object_say_the_same(tmp_path, field, value):
+    """The file reader and ``Scenario``'s own checks both take a value through the rule its field declares
+    (``toml_file.key(..., rule=...)``): once two tables of rules, and two wordings of one problem."""
+    from pneucosim.orchestrator.engine.toml_file import rules
+
+    f = scenario.Scenario.__dataclass_fields__[field]
+    toml, rule = f.metadata["toml"], f.metadata["rule"]
+    assert rules(scenario.Scenario)[toml] is rule
+    said = rule.problem(toml, value)
+    with pytest.raises(ScenarioError) as built:
+        scenario.load(PAPER).with_changes(**{field: value})
+    assert said in built.value.problems
+    section, _, key = toml.rpartition(".")
+    path = _scenario(tmp_path, f"[{section}]\n{key} = {json.dumps(value) if value == value else 'nan'}\n")
+    with pytest.raises(ScenarioError) as read:
+        scenario.load(path)
+    assert read.value.problems == [said]
 
 
 @pytest.mark.parametrize(

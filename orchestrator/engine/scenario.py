@@ -30,11 +30,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
+from . import toml_file
 from .archive import check_archive
 from .domain import GENERIC, Domain
 from .errors import ScenarioError
@@ -57,17 +53,7 @@ def load(path, *, domain: Domain = GENERIC, build: bool = True) -> Scenario:
     ``output.variables`` records ``domain``'s default for its system (``Domain.record``), read from the
     FMUs, which the domain prepares first (``build``)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError(path, [f"cannot read the scenario file: {exc.strerror or exc}"]) from exc
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(path, [f"not a text file: {exc}"]) from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
-    sc = from_dict(data, path)
+    sc = from_dict(toml_file.read(path, "scenario file"), path)
     return sc if sc.record is not None else _with_default_record(sc, domain, build)
 
 

@@ -10,17 +10,8 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 
 from .errors import ScenarioError
-from .scenario_spec import (
-    ADAPTIVE_KEYS,
-    ALGORITHMS,
-    EXCHANGES,
-    EXTRAPOLATIONS,
-    INITIAL_EXCHANGE,
-    TIME_GRIDS,
-    Scenario,
-    _allowed_keys,
-    number,
-)
+from .scenario_spec import ADAPTIVE_KEYS, EXTRAPOLATIONS, Scenario, _allowed_keys, number
+from .toml_file import read_settings, unknown_keys
 
 
 def _unknown_keys(data: dict, problems: list) -> None:
@@ -29,10 +20,8 @@ def _unknown_keys(data: dict, problems: list) -> None:
         if not isinstance(table, dict):
             problems.append(f"[{section}] = {table!r}: must be a table")
             continue
-        for key in table:
-            if key not in allowed and not (section == "" and isinstance(table[key], dict)):
-                where = key if section == "" else f"{section}.{key}"
-                problems.append(f"{where}: unknown key (allowed: {', '.join(sorted(allowed))})")
+        studies = {k for k, v in table.items() if section == "" and isinstance(v, dict)}  # a study's tables
+        problems += unknown_keys(table, allowed | studies, f"{section}." if section else "")
 
 
 def _identity(data: dict, path: Path, problems: list) -> dict:
@@ -56,36 +45,9 @@ def _identity(data: dict, path: Path, problems: list) -> dict:
     return {"name": name, "description": description, "system": system_path}
 
 
-def _times(tables: dict, problems: list, kw: dict) -> None:
-    """The numbers of ``[experiment]``, ``[master]`` and ``[output]``."""
-    for section, key, target, opts in (
-        ("experiment", "start_time", "start_time", {}),
-        ("experiment", "stop_time", "stop_time", {"positive": True}),
-        ("master", "step", "step", {"positive": True}),
-        ("master", "step_timeout", "step_timeout", {"nonneg": True}),
-        ("output", "interval", "output_interval", {"positive": True}),
-    ):
-        if key in tables[section]:
-            v = number(problems, f"{section}.{key}", tables[section][key], **opts)
-            if v is not None:
-                kw[target] = v
-
-
 def _master(master: dict, problems: list, kw: dict) -> None:
-    """The master's choices, per-input extrapolation, rates and the adaptive step's options."""
-    for key, allowed in (
-        ("algorithm", ALGORITHMS),
-        ("initial_exchange", INITIAL_EXCHANGE),
-        ("exchange", EXCHANGES),
-        ("time", TIME_GRIDS),
-        ("extrapolation", EXTRAPOLATIONS),
-    ):
-        if key in master:
-            v = master[key]
-            if not isinstance(v, str) or v not in allowed:
-                problems.append(f"master.{key} = {v!r}: must be one of {', '.join(allowed)}")
-            else:
-                kw["time_grid" if key == "time" else key] = v
+    """The master's per-input extrapolation, rates and the adaptive step's options (its numbers and choices
+    are its fields' rules: ``from_dict``)."""
     ext = master.get("extrapolate", {})
     if not isinstance(ext, dict):
         problems.append(f'master.extrapolate = {ext!r}: must be a table of "component.input" = extrapolation')
@@ -170,7 +132,8 @@ def from_dict(data: dict, path: Path) -> Scenario:
         t = data.get(name, {})
         tables[name] = t if isinstance(t, dict) else {}
     kw: dict = {}
-    _times(tables, problems, kw)
+    for section, table in tables.items():  # the settings with a rule of their own: declared with each field
+        kw.update(read_settings(Scenario, table, problems, section=section))
     _master(tables["master"], problems, kw)
     _output(tables["output"], problems, kw)
     kw["studies"] = _studies(data)

@@ -5,12 +5,15 @@ read from, and its checks as a whole (values in range, timing, the algorithm's c
 from __future__ import annotations
 
 import math
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import algorithms
 from .adaptive import AdaptiveJacobi
 from .errors import ScenarioError
+from .toml_file import boolean, file_keys, finite, key, one_of, rule_problems
+from .toml_file import nonneg as _nonneg
+from .toml_file import positive as _positive
 
 ALGORITHMS = tuple(algorithms.ALGORITHMS)
 EXTRAPOLATIONS = ("zoh", "linear", "quadratic")
@@ -20,48 +23,42 @@ EXCHANGES = ("simultaneous", "connection-order")
 TIME_GRIDS = ("nanoseconds", "products")
 
 
-def _key(toml: str, default=MISSING, *, factory=MISSING):
-    """A field read from the scenario file's key ``toml`` (``"section.key"``): the file's allowed keys are
-    derived from these, so the parser and the dataclass cannot drift apart."""
-    return field(default=default, default_factory=factory, metadata={"toml": toml})
-
-
 @dataclass(frozen=True)
 class Scenario:
     """A validated scenario. Times in s. Constructing one validates it (``with_changes`` too): an invalid
     scenario cannot exist, whichever way it was made."""
 
     path: Path
-    name: str = _key("name")
-    description: str = _key("description")
-    system: Path = _key("system")
-    start_time: float = _key("experiment.start_time", 0.0)
-    stop_time: float = _key("experiment.stop_time", 10.0)
-    step: float = _key("master.step", 1e-3)
-    algorithm: str = _key("master.algorithm", "jacobi")
+    name: str = key("name")
+    description: str = key("description")
+    system: Path = key("system")
+    start_time: float = key("experiment.start_time", 0.0, rule=finite())
+    stop_time: float = key("experiment.stop_time", 10.0, rule=_positive())
+    step: float = key("master.step", 1e-3, rule=_positive())
+    algorithm: str = key("master.algorithm", "jacobi", rule=one_of(ALGORITHMS))
     #: "iterate" until feedthrough settles, or one "single-pass"
-    initial_exchange: str = _key("master.initial_exchange", "iterate")
+    initial_exchange: str = key("master.initial_exchange", "iterate", rule=one_of(INITIAL_EXCHANGE))
     #: Jacobi: all outputs read, then all inputs set; or "connection-order"
-    exchange: str = _key("master.exchange", "simultaneous")
+    exchange: str = key("master.exchange", "simultaneous", rule=one_of(EXCHANGES))
     #: t_n from integer nanoseconds, or "products" t0 + n*h (as fmpy counts)
-    time_grid: str = _key("master.time", "nanoseconds")
+    time_grid: str = key("master.time", "nanoseconds", rule=one_of(TIME_GRIDS))
     #: inputs from the last 1, 2 or 3 communication points: zoh, linear, quadratic
-    extrapolation: str = _key("master.extrapolation", "zoh")
+    extrapolation: str = key("master.extrapolation", "zoh", rule=one_of(EXTRAPOLATIONS))
     #: "component.input" -> extrapolation, overriding the global
-    extrapolate: dict = _key("master.extrapolate", factory=dict)
+    extrapolate: dict = key("master.extrapolate", factory=dict)
     #: component -> steps every ``rate`` base steps (multi-rate)
-    rates: dict = _key("master.rates", factory=dict)
+    rates: dict = key("master.rates", factory=dict)
     #: error control of "adaptive"
-    adaptive: dict = _key("master.adaptive", factory=lambda: dict(ADAPTIVE_KEYS))
-    step_timeout: float = _key("master.step_timeout", 0.0)
-    output_interval: float = _key("output.interval", 1e-3)
+    adaptive: dict = key("master.adaptive", factory=lambda: dict(ADAPTIVE_KEYS))
+    step_timeout: float = key("master.step_timeout", 0.0, rule=_nonneg())
+    output_interval: float = key("output.interval", 1e-3, rule=_positive())
     #: "component.variable" recorded; None: the file names none, ``scenario.load`` asks the domain (its
     #: ``Domain.record``: the generic one records every output) once it has read the system's FMUs
-    record: tuple | None = _key("output.variables", None)
+    record: tuple | None = key("output.variables", None)
     #: component -> {parameter: value}
-    parameters: dict = _key("parameters", factory=dict)
+    parameters: dict = key("parameters", factory=dict)
     #: the domain's limit settings (``Domain.limits`` checks them) and ``strict``: limit events are faults
-    limits: dict = _key("limits", factory=dict)
+    limits: dict = key("limits", factory=dict)
     #: the file's other tables, as they are: section -> table, for the studies that read them (``[regress]``);
     #: the domain checks them (``Domain.STUDIES``), the engine reads none
     studies: dict = field(default_factory=dict)
@@ -91,58 +88,28 @@ class Scenario:
         return _value_problems(self) + _timing_problems(self) + _master_problems(self)
 
 
-def _toml(name: str) -> str:
-    return Scenario.__dataclass_fields__[name].metadata["toml"]
-
-
 def _allowed_keys() -> dict[str, set]:
     """Section -> its allowed keys, from the ``toml`` names of ``Scenario``'s fields."""
     keys: dict[str, set] = {"": set()}
-    for f in fields(Scenario):
-        toml = f.metadata.get("toml")
-        if toml:
-            section, _, key = toml.rpartition(".")
-            keys.setdefault(section, set()).add(key)
-            if section:
-                keys[""].add(section)
+    for toml in sorted(file_keys(Scenario)):
+        section, _, name = toml.rpartition(".")
+        keys.setdefault(section, set()).add(name)
+        if section:
+            keys[""].add(section)
     return keys
 
 
-_NUMBERS = (
-    ("start_time", "finite"),
-    ("stop_time", "positive"),
-    ("step", "positive"),
-    ("step_timeout", "nonneg"),
-    ("output_interval", "positive"),
-)
-_CHOICES = (
-    ("algorithm", ALGORITHMS),
-    ("initial_exchange", INITIAL_EXCHANGE),
-    ("exchange", EXCHANGES),
-    ("time_grid", TIME_GRIDS),
-    ("extrapolation", EXTRAPOLATIONS),
-)
-
-
 def _value_problems(sc: Scenario) -> list[str]:
-    problems = []
-    for name, rule in _NUMBERS:
-        v = getattr(sc, name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            problems.append(f"{_toml(name)} = {v!r}: must be a finite number")
-        elif (rule == "positive" and not v > 0) or (rule == "nonneg" and not v >= 0):
-            problems.append(f"{_toml(name)} = {v!r}: must be {'> 0' if rule == 'positive' else '>= 0'}")
-    for name, allowed in _CHOICES:
-        if getattr(sc, name) not in allowed:
-            problems.append(f"{_toml(name)} = {getattr(sc, name)!r}: must be one of {', '.join(allowed)}")
+    """The fields' own rules (declared with each field: ``key(..., rule=...)``) and the shapes of the rest."""
+    problems = rule_problems(sc)
     if sc.record is not None and (
         not sc.record or not all(isinstance(v, str) and v.count(".") == 1 for v in sc.record)
     ):
         problems.append(f'output.variables = {sc.record!r}: must be a non-empty list of "component.variable"')
     if not isinstance(sc.limits, dict):
         problems.append(f"limits = {sc.limits!r}: must be a table of settings")
-    elif not isinstance(sc.limits.get("strict", False), bool):
-        problems.append(f"limits.strict = {sc.limits['strict']!r}: must be true or false")
+    elif (p := boolean().problem("limits.strict", sc.limits.get("strict", False))) is not None:
+        problems.append(p)
     return problems
 
 
@@ -189,18 +156,12 @@ def _master_problems(sc: Scenario) -> list[str]:
 
 
 def number(problems, where, value, *, positive=False, nonneg=False):
-    """``value`` as a float, or None with its problem (named ``where``) appended to ``problems``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        problems.append(f"{where} = {value!r}: must be a number")
-        return None
-    if not math.isfinite(value):
-        problems.append(f"{where} = {value!r}: must be finite")
-        return None
-    if positive and not value > 0:
-        problems.append(f"{where} = {value!r}: must be > 0")
-        return None
-    if nonneg and not value >= 0:
-        problems.append(f"{where} = {value!r}: must be >= 0")
+    """``value`` as a float, or None with its problem (named ``where``) appended to ``problems``: the rule
+    of a number in a table the fields do not declare one by one (``master.adaptive``, a study's)."""
+    rule = _positive() if positive else _nonneg() if nonneg else finite()
+    problem = rule.problem(where, value)
+    if problem is not None:
+        problems.append(problem)
         return None
     return float(value)
 
