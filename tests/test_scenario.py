@@ -50,6 +50,23 @@ def test_a_field_s_rule_is_declared_once_and_the_file_and_the_object_say_the_sam
     assert read.value.problems == [said]
 
 
+def test_every_file_is_read_by_one_reader_that_names_the_file(tmp_path):
+    from pneucosim.orchestrator.engine import toml_file
+    from pneucosim.orchestrator.studies import sweep_file, tune
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("base = = 1\n")
+    for load in (scenario.load, sweep_file.load, tune.load):
+        with pytest.raises(ScenarioError, match=re.escape(f"{bad}: 1 problem(s)")) as info:
+            load(bad)
+        assert info.value.problems[0].startswith("not valid TOML: ")
+    with pytest.raises(ScenarioError, match="cannot read the sweep file: "):
+        sweep_file.load(tmp_path / "nosuch.toml")
+    assert toml_file.peek(bad) is None and not sweep_file.is_sweep_file(bad) and not tune.is_tuning_file(bad)
+    modules = ROOT.glob("orchestrator/**/*.py")
+    assert [p.name for p in modules if "import tomllib" in p.read_text()] == ["toml_file.py"]
+
+
 @pytest.mark.parametrize(
     "changes, said",
     [

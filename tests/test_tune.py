@@ -306,6 +306,26 @@ def test_every_problem_of_a_tuning_file_is_listed_at_once(tmp_path):
     )
 
 
+def test_every_problem_of_one_param_table_is_listed_not_only_its_first(tmp_path):
+    """A ``[[param]]`` with several problems once reported the first: its name, then (one fix later) its
+    bounds."""
+    base = _short(tmp_path)
+    spec = tmp_path / "t.toml"
+    spec.write_text(f'base = "{base.name}"\n[[param]]\nlow = "abc"\nhigh = nan\nlog = 1\nlwo = 2.0\n' + _K1 + _K1
+                    + 'low = "x"\n')  # fmt: skip
+    with pytest.raises(ScenarioError) as info:
+        tune.load(spec)
+    assert info.value.problems == [
+        "param[0].lwo: unknown key (allowed: high, log, low, name)",
+        "param[0].low = 'abc': must be a finite number",
+        "param[0].high = nan: must be a finite number",
+        "param[0].log = 1: must be true or false",
+        "param[0].name = None: must be a parameter name (a non-empty string)",
+        "param[2].low = 'x': must be a finite number",
+        "param[2].name = 'k1': 'k1' is tuned twice (each parameter once)",
+    ]
+
+
 def test_a_base_with_problems_is_listed_with_the_tuning_file_s_own(tmp_path):
     base = _short(tmp_path)
     base.write_text(base.read_text().replace("step = 1e-3", "step = 0.0"))

@@ -11,19 +11,20 @@ from pathlib import Path
 
 import numpy as np
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
+from ..engine import toml_file
 from ..engine.errors import ScenarioError
 from ..engine.runfolder import checkpoint
+from ..engine.toml_file import Rule, integer, key, one_of, read_settings, unknown_keys
 
 MODES = ("grid", "monte-carlo", "both")
 #: the most cases a sweep file may make (grid points x samples): listing them takes a few seconds and about
 #: 100 MB; at seconds a case this is days of work. Larger studies are several sweep files.
 MAX_CASES = 100_000
 DISTRIBUTIONS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "choice": ("values",)}
+
+
+#: what a sweep records of each case unless its file says
+_METRICS = ("rms_acceleration", "max_abs_rsd", "max_rtf", "rms_command")
 
 
 def _keys(*toml: str):
@@ -46,13 +47,14 @@ class Axis:
 @dataclass(frozen=True)
 class Sweep:
     path: Path
-    base: Path = field(metadata=_keys("base"))
-    mode: str = field(metadata=_keys("mode"))
-    samples: int = field(metadata=_keys("samples"))
-    seed: int = field(metadata=_keys("seed"))
-    stop_time: float | None = field(metadata=_keys("stop_time"))
-    metrics: tuple = field(metadata=_keys("metrics"))
-    axes: tuple = field(default_factory=tuple, metadata=_keys("axis"))
+    base: Path = key("base")
+    mode: str = key("mode", "grid", rule=one_of(MODES))
+    samples: int = key("samples", 10, rule=integer(1, MAX_CASES))
+    seed: int = key("seed", 0, rule=integer(0))
+    #: [s] each case's stop time (default: the base scenario's)
+    stop_time: float | None = key("stop_time", None, rule=Rule("number", 0.0, above=True, unit=" [s]"))
+    metrics: tuple = key("metrics", _METRICS)
+    axes: tuple = key("axis", factory=tuple)
 
     def cases(self) -> list[dict]:
         """Every case: ``{"case": id, "values": {axis: value}}``; the id hashes the values (stable for resume)."""
@@ -93,27 +95,21 @@ class Sweep:
 
 
 def _file_keys(cls) -> set:
-    return {k for f in fields(cls) for k in f.metadata.get("toml", ())}
+    """The keys of ``cls``'s table: an axis's fields name one or more (``values`` or ``range``)."""
+    return {k for f in fields(cls) for k in _names(f.metadata.get("toml", ()))}
+
+
+def _names(toml) -> tuple:
+    return (toml,) if isinstance(toml, str) else tuple(toml)
 
 
 _TOP, _AXIS = _file_keys(Sweep), _file_keys(Axis)
 
 
-def _read(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(path, [f"cannot read the sweep file: {exc.strerror or exc}"]) from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
-
-
 def _top_level(data: dict, path: Path, problems: list) -> dict:
     """The file's keys other than the axes, checked: ``base`` (resolved), ``mode``, ``samples``, ``seed``,
     ``stop_time``, ``metrics``."""
-    for k in data:
-        if k not in _TOP:
-            problems.append(f"{k}: unknown key (allowed: {', '.join(sorted(_TOP))})")
+    problems += unknown_keys(data, _TOP)
     base, base_path = data.get("base"), path
     if not isinstance(base, str) or not base:
         problems.append(f"base = {base!r}: must name the base scenario file (relative to {path.parent})")
@@ -121,27 +117,23 @@ def _top_level(data: dict, path: Path, problems: list) -> dict:
         base_path = (path.parent / base).resolve()
         if not base_path.is_file():
             problems.append(f"base = {base!r}: no such file {base_path}")
-    mode = data.get("mode", "grid")
-    if not isinstance(mode, str) or mode not in MODES:
-        problems.append(f"mode = {mode!r}: must be one of {', '.join(MODES)}")
-    samples, seed = data.get("samples", 10), data.get("seed", 0)
-    for key, v, lo, hi in (("samples", samples, 1, MAX_CASES), ("seed", seed, 0, None)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
-            allowed = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
-            problems.append(f"{key} = {v!r}: must be an integer {allowed}")
-    stop = data.get("stop_time")
-    if stop is not None and (
-        isinstance(stop, bool) or not isinstance(stop, (int, float)) or not math.isfinite(stop) or stop <= 0
-    ):
-        problems.append(f"stop_time = {stop!r}: must be a finite number > 0 [s]")
-    return {"base": base_path, "mode": mode, "samples": samples, "seed": seed, "stop_time": stop,
-            "metrics": _metrics(data, problems)}  # fmt: skip
+    # the settings' rules are declared with the fields; a refused value stays as it is, for the checks of
+    # the whole to tell apart from a default
+    settings = {
+        "mode": Sweep.mode,
+        "samples": Sweep.samples,
+        "seed": Sweep.seed,
+        "stop_time": Sweep.stop_time,
+    }
+    settings.update({k: data[k] for k in settings if k in data})
+    settings.update(read_settings(Sweep, data, problems))
+    return {"base": base_path, **settings, "metrics": _metrics(data, problems)}
 
 
 def _metrics(data: dict, problems: list) -> list:
     from . import metrics as _m
 
-    mets = data.get("metrics", ["rms_acceleration", "max_abs_rsd", "max_rtf", "rms_command"])
+    mets = data.get("metrics", list(_METRICS))
     if not isinstance(mets, list) or not mets or not all(isinstance(m, str) for m in mets):
         problems.append(f"metrics = {mets!r}: must be a non-empty list of metric names")
         return []
@@ -214,9 +206,7 @@ def _axis(i: int, a, names: set, problems: list):
     if not isinstance(a, dict):
         problems.append(f"{where} = {a!r}: must be a table")
         return None
-    for k in a:
-        if k not in _AXIS:
-            problems.append(f"{where}.{k}: unknown key (allowed: {', '.join(sorted(_AXIS))})")
+    problems += unknown_keys(a, _AXIS, f"{where}.")
     name, param = a.get("name"), a.get("parameter")
     if not isinstance(name, str) or not name or name in names:
         problems.append(f"{where}.name = {name!r}: must be a unique non-empty string")
@@ -239,17 +229,14 @@ def _axis(i: int, a, names: set, problems: list):
 
 def is_sweep_file(path) -> bool:
     """True if ``path`` reads as a sweep file (it names a ``base`` scenario) rather than a scenario."""
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        return False
-    return "base" in data and "system" not in data
+    data = toml_file.peek(path)
+    return data is not None and "base" in data and "system" not in data
 
 
 def load(path) -> Sweep:
     """Read and validate a sweep file; raise ``ScenarioError`` listing every problem."""
     path = Path(path)
-    data = _read(path)
+    data = toml_file.read(path, "sweep file")
     problems = []
     top = _top_level(data, path, problems)
     raw = data.get("axis", [])

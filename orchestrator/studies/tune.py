@@ -32,15 +32,23 @@ import functools
 import math
 import operator
 import time
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
-
+from ..engine import toml_file
 from ..engine.errors import ScenarioError
+from ..engine.toml_file import (
+    between,
+    boolean,
+    file_keys,
+    finite,
+    integer,
+    key,
+    read_settings,
+    rules,
+    tomllib,  # noqa: F401 (tune_search reads the base scenario with it)
+    unknown_keys,
+)
 
 #: name -> (low, high, log scale): where each gain of the controller is searched unless the spec says
 BOUNDS = {
@@ -61,18 +69,12 @@ BOUNDS = {
 }
 
 
-def _key(toml: str, default=MISSING):
-    """A field read from the tuning file's key ``toml``: the file's allowed keys are derived from these, so
-    the parser and the dataclass cannot drift apart."""
-    return field(default=default, metadata={"toml": toml})
-
-
 @dataclass(frozen=True)
 class Param:
-    name: str = _key("name")
-    low: float = _key("low")
-    high: float = _key("high")
-    log: bool = _key("log")
+    name: str = key("name")
+    low: float = key("low", rule=finite())
+    high: float = key("high", rule=finite())
+    log: bool = key("log", rule=boolean())
 
     def value(self, u: float) -> float:
         """The parameter at ``u`` in [0, 1] of its range."""
@@ -83,26 +85,28 @@ class Param:
 
 @dataclass(frozen=True)
 class Tuning:
-    base: Path = _key("base")
-    params: tuple = _key("param")
-    budget: int = _key("budget", 200)
-    seed: int = _key("seed", 1)
+    base: Path = key("base")
+    params: tuple = key("param")
+    budget: int = key("budget", 200, rule=integer(4, 1_000_000))
+    #: the optimiser's generator takes 32 bits: no silent folding
+    seed: int = key("seed", 1, rule=integer(0, 2**32 - 1))
     component: str = "controller"
-    finer: int = _key("finer", 4)  #: the second co-simulation's step is the scenario's divided by this
-    reference: bool = _key("reference", True)
+    #: the second co-simulation's step is the scenario's divided by this
+    finer: int = key("finer", 4, rule=integer(2, 1000))
+    reference: bool = key("reference", True, rule=boolean())
     max_rtf: float = 1.0
     max_abs_rsd: float = 1.0
     settle: float = 0.5  #: [s] RSD counts from here
-    max_guard_fraction: float = _key("max_guard_fraction", 0.05)
+    max_guard_fraction: float = key("max_guard_fraction", 0.05, rule=between(0.0, 1.0))
     #: largest relative spread of the runs' RMS acceleration before a penalty
-    max_spread: float = _key("max_spread", 0.03)
+    max_spread: float = key("max_spread", 0.03, rule=between(0.0))
     #: the theta_G adaptation must move |theta_G| by at least this fraction of its start in every run: a
     #: tuning may not win by freezing the adaptation (0 turns the constraint off)
-    min_adaptation: float = _key("min_adaptation", 0.05)
+    min_adaptation: float = key("min_adaptation", 0.05, rule=between(0.0))
     #: a candidate whose reference needs more DOP853 steps fails (a chattering loop can take 10^8): a limit
     #: of work, not of time, so that a tuning proposes the same candidates on every machine; the shipped
     #: scenarios need at most about 30 000
-    max_reference_steps: int = _key("max_reference_steps", 250_000)
+    max_reference_steps: int = key("max_reference_steps", 250_000, rule=integer(1000, 10**9))
     path: Path | None = field(default=None, compare=False)
 
     def population(self) -> int:
@@ -110,52 +114,19 @@ class Tuning:
         return max(4, min(8 * len(self.params), self.budget // 2))
 
 
-def _file_keys(cls) -> set:
-    return {f.metadata["toml"] for f in fields(cls) if "toml" in f.metadata}
-
-
 #: the tuning file's keys, top level and in each ``[[param]]`` (from the dataclasses)
-TOP_KEYS, PARAM_KEYS = _file_keys(Tuning), _file_keys(Param)
-#: the rules of the settings, file key -> (kind, least, greatest); the command line's --budget, --seed and
-#: --min-adaptation obey the same
-RULES = {
-    "budget": ("integer", 4, 1_000_000),
-    "seed": ("integer", 0, 2**32 - 1),  # the optimiser's generator takes 32 bits: no silent folding
-    "finer": ("integer", 2, 1000),
-    "reference": ("boolean", None, None),
-    "max_spread": ("number", 0.0, None),
-    "max_guard_fraction": ("number", 0.0, 1.0),
-    "min_adaptation": ("number", 0.0, None),
-    "max_reference_steps": ("integer", 1000, 10**9),
-}
-
-
-def _rule_problem(label: str, value, key: str) -> str | None:
-    """Why ``value`` breaks the rule of setting ``key`` (named ``label`` in the message), or None."""
-    kind, lo, hi = RULES[key]
-    if kind == "boolean":
-        return None if isinstance(value, bool) else f"{label} = {value!r}: must be true or false"
-    if kind == "integer":
-        if isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi:
-            return None
-        return f"{label} = {value!r}: must be an integer in [{lo}, {hi}]"
-    number = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if number and math.isfinite(value) and lo <= value and (hi is None or value <= hi):
-        return None
-    allowed = f">= {lo:g}" if hi is None else f"in [{lo:g}, {hi:g}]"
-    return f"{label} = {value!r}: must be a finite number {allowed}"
-
-
-def _finite(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+TOP_KEYS, PARAM_KEYS = file_keys(Tuning), file_keys(Param)
+#: the rules of the settings, file key -> ``Rule`` (declared with the fields); the command line's --budget,
+#: --seed and --min-adaptation obey the same
+RULES = rules(Tuning)
 
 
 def _param(where: str, spec: dict, names: set, problems: list) -> Param | None:
     """One parameter to tune (``spec``: its file table, or ``{"name": ...}`` from --params), or None (a
-    problem said why)."""
-    for k in spec:
-        if k not in PARAM_KEYS:
-            problems.append(f"{where}.{k}: unknown key (allowed: {', '.join(sorted(PARAM_KEYS))})")
+    problem said why). Every problem of the table is listed, not only its first."""
+    problems += unknown_keys(spec, PARAM_KEYS, f"{where}.")
+    before = len(problems)
+    given = read_settings(Param, spec, problems, label=lambda k: f"{where}.{k}")  # low, high, log
     name = spec.get("name")
     if not isinstance(name, str) or not name.strip():
         problems.append(f"{where}.name = {name!r}: must be a parameter name (a non-empty string)")
@@ -171,18 +142,9 @@ def _param(where: str, spec: dict, names: set, problems: list) -> Param | None:
             f"{', '.join(sorted(BOUNDS))}{'; a tuning file gives others their bounds' if where[0] == '-' else ''})"
         )
         return None
-    low, high, log = default or (None, None, False)
-    ok = True
-    for k in ("low", "high"):
-        if k in spec and not _finite(spec[k]):
-            problems.append(f"{where}.{k} = {spec[k]!r}: must be a finite number")
-            ok = False
-    if "log" in spec and not isinstance(spec["log"], bool):
-        problems.append(f"{where}.log = {spec['log']!r}: must be true or false")
-        ok = False
-    if not ok:
+    if len(problems) > before:  # a value of the table is refused: its bounds are not known
         return None
-    low, high, log = float(spec.get("low", low)), float(spec.get("high", high)), spec.get("log", log)
+    low, high, log = (given.get(k, d) for k, d in zip(("low", "high", "log"), default or (None, None, False)))
     if not low < high or (log and low <= 0):
         problems.append(
             f"{where}: {name}: bounds [{low!r}, {high!r}]{' (log)' if log else ''} are empty (need low < high, "
@@ -203,12 +165,10 @@ def from_command_line(
         names = list(dict.fromkeys(names))
     seen: set = set()
     prms = [_param(f"--params {n}", {"name": n}, seen, problems) for n in names]
-    settings = {"budget": budget, "seed": seed}
-    if min_adaptation is not None:
-        settings["min_adaptation"] = min_adaptation
-    problems += _settings_problems(settings, _option)
+    options = {"budget": budget, "seed": seed, "min_adaptation": min_adaptation}
+    valid = read_settings(Tuning, _given(options), problems, label=_option)
     # the base scenario's checks too, with what is valid of the rest: every problem at once
-    t = Tuning(Path(scenario), tuple(p for p in prms if p is not None), **_valid(settings))
+    t = Tuning(Path(scenario), tuple(p for p in prms if p is not None), **valid)
     try:
         problems += _against_base(t, lambda i, name: f"--params {name}", base_problems=False)
     except ScenarioError as exc:  # the scenario's own problems, and the options' beside them
@@ -222,22 +182,16 @@ def _option(key: str) -> str:
     return f"--{key.replace('_', '-')}"
 
 
-def _valid(settings: dict) -> dict:
-    return {k: v for k, v in settings.items() if _rule_problem(k, v, k) is None}
-
-
-def _settings_problems(settings: dict, label) -> list[str]:
-    return [p for k, v in settings.items() if (p := _rule_problem(label(k), v, k)) is not None]
+def _given(options: dict | None) -> dict:
+    """The options given on the command line (None: not given)."""
+    return {k: v for k, v in (options or {}).items() if v is not None}
 
 
 def is_tuning_file(path) -> bool:
     """True if ``path`` reads as a tuning file: it has ``[[param]]`` tables and is neither a scenario (no
     ``system``) nor a sweep (no ``[[axis]]``)."""
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        return False
-    return "param" in data and "system" not in data and "axis" not in data
+    data = toml_file.peek(path)
+    return data is not None and "param" in data and "system" not in data and "axis" not in data
 
 
 def load(path, overrides: dict | None = None) -> Tuning:
@@ -245,15 +199,8 @@ def load(path, overrides: dict | None = None) -> Tuning:
     ``ScenarioError``. ``overrides``: settings given on the command line (``budget``, ``seed``,
     ``min_adaptation``), checked by the same rules and named as their options."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(path, [f"cannot read the tuning file: {exc.strerror or exc}"]) from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(path, [f"not valid TOML: {exc}"]) from exc
-    problems = [
-        f"{k}: unknown key (allowed: {', '.join(sorted(TOP_KEYS))})" for k in data if k not in TOP_KEYS
-    ]
+    data = toml_file.read(path, "tuning file")
+    problems = unknown_keys(data, TOP_KEYS)
     base, base_path = data.get("base"), None
     if not isinstance(base, str) or not base:
         problems.append(f"base = {base!r}: must name the base scenario file (relative to {path.parent})")
@@ -270,13 +217,11 @@ def load(path, overrides: dict | None = None) -> Tuning:
         raw = [p for p in raw if isinstance(p, dict)] if isinstance(raw, list) else []
     names: set = set()
     prms = [_param(f"param[{i}]", p, names, problems) for i, p in enumerate(raw)]
-    settings = {k: data[k] for k in RULES if k in data}
-    problems += _settings_problems(settings, lambda k: k)
-    overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
-    problems += _settings_problems(overrides, _option)
+    settings = read_settings(Tuning, data, problems)  # each by its field's rule
+    settings.update(read_settings(Tuning, _given(overrides), problems, label=_option))
     if base_path is not None:  # checked against the base with what is valid of the rest
         good = [(i, p) for i, p in enumerate(prms) if p is not None]
-        t = Tuning(base_path, tuple(p for _, p in good), path=path, **_valid({**settings, **overrides}))
+        t = Tuning(base_path, tuple(p for _, p in good), path=path, **settings)
         problems += _against_base(t, lambda i, name: f"param[{good[i][0]}]")
     if problems:
         raise ScenarioError(path, problems)
