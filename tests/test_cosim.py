@@ -209,3 +209,40 @@ def test_compare_with_a_variant_that_stops_is_a_comparison_and_says_so(tmp_path,
         "warning: back_cfc: its co-simulation stopped (plant: fmi2DoStep returned fmi2Discard" in captured.err
     )
     assert "| Back-CFC (incomplete) |" in (out / "comparison.md").read_text()
+
+
+def test_the_engine_builds_nothing_the_studies_build_before_it(monkeypatch):
+    """``engine.simulate`` runs the FMUs as they are; ``cosim.simulate`` builds pneucosim's first."""
+    from pneucosim.fmus import builder, native_build
+    from pneucosim.orchestrator.engine import cosimulation as engine
+    from pneucosim.orchestrator.studies.counter_events import CounterEvents
+
+    sc = cosim.load(PAPER).with_changes(stop_time=0.05)
+    calls = []
+
+    def refuse(*args, **kwargs):
+        calls.append(args)
+        raise RuntimeError("no build here")
+
+    monkeypatch.setattr(builder, "ensure_built", refuse)
+    monkeypatch.setattr(native_build, "ensure_built", refuse)
+    r = engine.simulate(sc, domain=cosim.DOMAIN, observers=(CounterEvents(),))
+    assert r.complete and not calls
+    with pytest.raises(RuntimeError, match="no build here"):
+        cosim.simulate(sc)
+    assert calls
+    assert cosim.simulate(sc, build=False).signals["plant.z_s"].tobytes() == r.signals["plant.z_s"].tobytes()
+
+
+def test_the_controller_counters_are_events_read_at_the_recorders_points():
+    """``CounterEvents`` keeps the points the recorder keeps (every ``every``-th): the first recorded time a
+    counter is above 0 and its last recorded value; a counter that stays 0 is no event."""
+    from pneucosim.orchestrator.studies.counter_events import CounterEvents
+
+    obs = CounterEvents()
+    obs.bind({"plant.z_s": 0, "ctl.ppf_violations": 1, "ctl.guard_active": 2}, 2)
+    for n, (v, g) in enumerate([(0, 0), (1, 0), (1, 0), (2, 0), (5, 0)]):
+        obs.observe(n, 0.1 * n, np.array([0.0, v, g], dtype=float))
+    # n = 1 is not recorded (every 2): the first recorded violation is at n = 2
+    assert obs.events() == [{"event": "ppf_bound_violated", "instance": "ctl", "first_time": 0.2, "count": 5,
+                             "note": "controller sub-steps that started in this condition"}]  # fmt: skip

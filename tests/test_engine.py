@@ -154,8 +154,34 @@ def test_the_generic_domain_refuses_an_integer_an_fmi_integer_cannot_hold():
     from pneucosim.orchestrator.engine.domain import GENERIC
 
     variables = {"n": SimpleNamespace(type="Integer")}
-    assert GENERIC.coerce("M", variables, {"n": 2**31 - 1}, "parameters.m") == ({"n": 2**31 - 1}, [])
-    out, problems = GENERIC.coerce("M", variables, {"n": 2**31}, "parameters.m")
+    assert GENERIC.schema.coerce("M", variables, {"n": 2**31 - 1}, "parameters.m") == ({"n": 2**31 - 1}, [])
+    out, problems = GENERIC.schema.coerce("M", variables, {"n": 2**31}, "parameters.m")
     assert out == {} and problems == [
         "parameters.m.n = 2147483648: must fit an FMI Integer, -2147483648 to 2147483647"
     ]
+
+
+def test_observers_beside_the_recorder_see_its_points_and_open_the_events(foreign):
+    """An observer handed to ``simulate`` is bound to the recorded outputs' entries of Y and the recorder's
+    interval, sees the points the recorder keeps, and its events come first in the run's events."""
+    from pneucosim.orchestrator.engine import cosimulation as engine
+    from pneucosim.orchestrator.engine import scenario
+
+    class Seen:
+        def bind(self, slots, every):
+            self.slots, self.every, self.rows = dict(slots), every, []
+
+        def observe(self, n, t, Y):
+            if n % self.every == 0:
+                self.rows.append((t, float(Y[self.slots["sum.x"]])))
+
+        def events(self):
+            return [{"event": "seen", "rows": len(self.rows)}]
+
+    sc = scenario.load(_scenario(foreign, "all", "", variables=None))
+    seen = Seen()
+    r = engine.simulate(sc.with_changes(output_interval=2 * sc.step), observers=(seen,))
+    assert r.complete and list(seen.slots) == ["source.y", "sum.x"] and seen.every == 2
+    assert [t for t, _ in seen.rows] == list(r.signals["time"])
+    assert [x for _, x in seen.rows] == list(r.signals["sum.x"])
+    assert r.metadata["events"][0] == {"event": "seen", "rows": len(r.signals["time"])}

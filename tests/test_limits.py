@@ -215,3 +215,22 @@ def test_compare_shows_the_limits_reached(tmp_path):
     assert f"rebound stop {passive['rebound_stop_samples']} (" in row and "bump stop" not in row
     assert limits.cell({**dict.fromkeys(limits.COUNT_KEYS, 0), "samples": 10}) == "none"
     assert limits.cell({"samples": 10}) == "—"  # not counted (no limits known)
+
+
+def test_the_limits_take_the_schemas_values_without_validating_them_again(monkeypatch):
+    """Loading a scenario validates the plant's and the valve's parameters once (the schema, through their
+    dataclasses); the limits' defaults are read from those values, not from dataclasses made again."""
+    from pneucosim.fmus.plant import PlantParams
+    from pneucosim.fmus.valve import ValveParams
+
+    made = []
+    for cls in (PlantParams, ValveParams):
+        post_init = cls.__post_init__
+        monkeypatch.setattr(
+            cls, "__post_init__", lambda p, f=post_init: (made.append(type(p).__name__), f(p))[1]
+        )
+    sc = scenario.load(BUMP).with_changes(parameters={"plant": {"z_M": 0.06}}, limits={"P_min": 2e5})
+    _, _, params = cosim.load_system(sc, build=False)
+    assert sorted(made) == ["PlantParams", "ValveParams"]
+    lim = limits.settings(sc.limits, {"plant": limits.PLANT_MODEL, "valve": limits.VALVE_MODEL}, params)[0]
+    assert (lim["bump_stop"], lim["P_min"], lim["P_max"]) == (0.06, 2e5, 20e5) and len(made) == 2

@@ -1,9 +1,10 @@
 """The co-simulation engine: any FMI 2.0 Co-Simulation system of an SSP, loaded, checked, stepped and recorded.
 
-It knows nothing of the models it runs. What a caller knows of them (their parameter classes and defaults,
-FMUs to build before a run, what their output counters mean, their versions) comes in as a ``Domain``:
-``cosim.py`` hands in pneucosim's; the default knows nothing and checks parameters by the model
-description's types only.
+It knows nothing of the models it runs, and builds nothing: the caller makes the FMUs ready first (pneucosim's
+``cosim.simulate`` builds its own). What a caller knows of the models comes in as a ``Domain`` (their
+parameter schema, default outputs, limits, versions: ``cosim.py`` hands in pneucosim's; the default knows
+nothing and checks parameters by the model description's types only) and as ``observers`` beside the recorder
+that read events from the recorded outputs as the run goes (pneucosim's controller counters).
 
 ``simulate`` always frees every FMU instance, and always writes what it recorded: ``results.csv`` (time
 column plus the recorded outputs, readable by ``fmpy.util.read_csv``) and ``metadata.json`` (versions,
@@ -232,7 +233,7 @@ def simulate(
     out_dir: Path | None = None,
     stop=None,
     progress=None,
-    build: bool = True,
+    observers=(),
 ) -> RunResult:
     """Co-simulate ``scenario``; write ``results.csv`` and ``metadata.json`` into ``out_dir`` if given.
 
@@ -241,8 +242,13 @@ def simulate(
     and ``error`` set, and ``metadata.json`` says so. A signal that must end the work at once (``Interrupted``,
     ``KeyboardInterrupt``) is re-raised after the folder is marked ``interrupted``. ``metadata.json`` says
     how far the run got: the algorithm's steps and the communication point it reached.
+
+    ``observers``: fresh objects that see the recorder's points (``bind(slots, every)``: each recorded
+    ``"component.variable"`` -> its entry of ``Y``, and the recorder's output every ``every`` steps; then
+    ``observe(n, t, Y)``); their ``events()`` open the run's events in ``metadata.json``. The FMUs must be
+    ready: nothing is built here.
     """
-    system, mds, params = load_system(scenario, domain=domain, build=build)
+    system, mds, params = load_system(scenario, domain=domain)
     limits = domain.limits(scenario.limits, models(system, mds), params)[0]
     if out_dir is not None:
         out_dir = Path(out_dir)
@@ -262,11 +268,16 @@ def simulate(
         cosim = Cosimulation(scenario, system, params, scenario.record)
         algorithm, every, n_rows = make_algorithm(scenario, cosim)
         recorder = _recorder(scenario, cosim, out_dir, every, n_rows)
+        slots = {v: cosim.slots[tuple(v.split(".", 1))] for v in scenario.record}
+        for obs in observers:
+            obs.bind(slots, every)
         cosim.initialize(algorithm)
         meta.update(domain.initialized({sl.name: list(sl.log) for sl in cosim.slaves}))
         _set_timeouts(scenario, cosim, meta)
         t_loop = time.perf_counter()
-        complete = algorithm.run(scenario, [recorder], stop=stop, progress=progress, names=cosim.names)
+        complete = algorithm.run(
+            scenario, [recorder, *observers], stop=stop, progress=progress, names=cosim.names
+        )
         meta["loop_wall_time"] = time.perf_counter() - t_loop
         if algorithm.summary() is not None:
             meta[algorithm.name] = algorithm.summary()
@@ -284,7 +295,7 @@ def simulate(
         if cosim is not None:
             cosim.close()
     return _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, algorithm,
-                   failure, abort, limits)  # fmt: skip
+                   failure, abort, limits, observers)  # fmt: skip
 
 
 def _recorder(scenario: Scenario, cosim: Cosimulation, out_dir, every: int, n_rows: int) -> Recorder:
@@ -293,7 +304,7 @@ def _recorder(scenario: Scenario, cosim: Cosimulation, out_dir, every: int, n_ro
 
 
 def _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, algorithm, failure, abort,
-            limits=None):  # fmt: skip
+            limits=None, observers=()):  # fmt: skip
     """The run's metadata and events written, the result returned (or the signal raised on). A strict
     scenario's run with limit events fails on the first of them (its results whole, for the diagnosis). How
     far the run got is the algorithm's: its steps and the communication point it reached, whatever stopped
@@ -321,7 +332,7 @@ def _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, e
     if strict and complete:
         complete, error = False, strict[0]
         meta["run"].update(complete=False, status="failed", error=error, failed_on=strict[1]["event"])
-    meta["events"] = domain.events(signals) + found + ([fault] if fault else [])
+    meta["events"] = [e for obs in observers for e in obs.events()] + found + ([fault] if fault else [])
     if out_dir is not None:
         write_json(out_dir / "metadata.json", meta)
     return RunResult(scenario, signals, meta, out_dir, complete, error)

@@ -1,7 +1,11 @@
-"""What the engine is told about the models it runs (``Domain``): their parameters' defaults and types,
-FMUs to prepare before a run, the outputs recorded where a scenario names none, events read from recorded
-outputs, versions for ``metadata.json``. The default, ``GENERIC``, knows nothing (it records every output);
-``cosim.PneucosimDomain`` is pneucosim's."""
+"""What the engine is told about the models it runs (``Domain``): their parameter schema (``Schema``: the
+effective values and their types, checked once, before anything loads), the outputs recorded where a
+scenario names none, the study sections and limits it checks, versions for ``metadata.json``. The default,
+``GENERIC``, knows nothing (it records every output); ``cosim.PneucosimDomain`` is pneucosim's.
+
+Two roles are not the domain's: making the FMUs ready is the caller's, before ``simulate`` (pneucosim's
+``cosim.simulate`` builds its own); events read from the outputs as a run goes are observers beside the
+recorder (``simulate``'s ``observers``)."""
 
 from __future__ import annotations
 
@@ -15,29 +19,17 @@ from .system import SystemDescription
 _TYPES = {"Real": float, "Integer": int, "Boolean": bool, "String": str, "Enumeration": int}
 
 
-class Domain:
-    """What the engine is told about the models it runs. This one knows nothing: parameters are checked
-    against the model description's types, nothing is built, every output is recorded by default, no event
-    beyond the fault is named, no study section is read."""
-
-    #: the scenario file's study sections this domain's studies read (``[regress]``): the engine keeps each
-    #: as it is (``Scenario.studies``) and has ``study_problems`` check it; any other is an unknown key
-    STUDIES: tuple[str, ...] = ()
-
-    def study_problems(self, name: str, table: dict, system: SystemDescription, mds: dict) -> list[str]:
-        """What is wrong with the study section ``[name]`` (one of ``STUDIES``) of a scenario of ``system``
-        (``mds``: instance -> model description), each problem naming its key."""
-        return []
-
-    def prepare(self, system: SystemDescription) -> None:
-        """Make the system's FMUs ready (build them) before they are read."""
+class Schema:
+    """The parameters of a system's components: their effective values and their types. This one knows only
+    the model descriptions: values are checked against their variables' types."""
 
     def parameters(self, model: str, bound: dict, overrides: dict) -> dict:
         """The effective parameters of a component: its SSD bindings, then the scenario's overrides."""
         return {**bound, **overrides}
 
     def coerce(self, model: str, variables: dict, values: dict, where: str) -> tuple[dict, list[str]]:
-        """``values`` converted to the parameters' types, and the problems found."""
+        """``values`` converted to the parameters' types, and the problems found (each named ``where.key``).
+        ``variables``: the component's model variables by name."""
         out, problems = {}, []
         for k, v in values.items():
             kind = _TYPES.get(variables[k].type, float)
@@ -56,6 +48,29 @@ class Domain:
                 problems.append(f"{where}.{k} = {v!r}: must be {variables[k].type}")
         return out, problems
 
+
+class Domain:
+    """What the engine is told about the models it runs. This one knows nothing: parameters are checked
+    against the model description's types (``Schema``), every output is recorded by default, no study
+    section is read, no limit is known."""
+
+    #: the components' parameters (``loading.load_system`` asks it, once per component)
+    schema: Schema = Schema()
+
+    #: the scenario file's study sections this domain's studies read (``[regress]``): the engine keeps each
+    #: as it is (``Scenario.studies``) and has ``study_problems`` check it; any other is an unknown key
+    STUDIES: tuple[str, ...] = ()
+
+    def study_problems(self, name: str, table: dict, system: SystemDescription, mds: dict) -> list[str]:
+        """What is wrong with the study section ``[name]`` (one of ``STUDIES``) of a scenario of ``system``
+        (``mds``: instance -> model description), each problem naming its key."""
+        return []
+
+    def prepare(self, system: SystemDescription) -> None:
+        """Make the system's FMUs ready before ``scenario.load`` reads them for the default outputs (its
+        ``build``); nothing here. The engine's ``load_system`` and ``simulate`` build nothing: their
+        caller prepares the FMUs first."""
+
     def record(self, system: SystemDescription, mds: dict) -> tuple[str, ...]:
         """What a scenario that leaves out ``output.variables`` records: per component, in the system's order,
         the outputs ``recorded`` picks of its Real outputs (the recorder's kind). ``mds``: instance -> its
@@ -71,10 +86,6 @@ class Domain:
         """The outputs of a component of ``model`` recorded by default, of its Real ``outputs`` (in the order
         of its model description): every one."""
         return list(outputs)
-
-    def events(self, signals: dict) -> list[dict]:
-        """Events read from a run's recorded outputs (the fault is the engine's own)."""
-        return []
 
     def limits(self, settings: dict, models: dict, params: dict) -> tuple[dict, list[str]]:
         """``(limits, problems)``: the effective settings of the limit events (physical limits of the models,

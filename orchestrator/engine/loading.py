@@ -1,7 +1,8 @@
 """A scenario's system loaded and checked before anything is instantiated: the SSD read, every FMU archive
 checked and its model description read, the connections against the FMUs, the effective parameters (the
-domain's defaults, the SSD's bindings, the scenario's overrides) typed, and every name the master and the
-recorder use. Every problem is listed at once (``ScenarioError``)."""
+SSD's bindings, the scenario's overrides) typed and checked once by the domain's ``Schema``, and every name
+the master and the recorder use. Every problem is listed at once (``ScenarioError``). Nothing is built here:
+the caller makes the FMUs ready first."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ from .system import check_against_fmus, read_system
 
 
 def _parameters(scenario: Scenario, system, mds: dict, domain: Domain, problems: list) -> dict:
-    """Per component: the effective parameters (the domain's), each a parameter of its FMU, typed."""
+    """Per component: the effective parameters (the domain's schema's), each a parameter of its FMU, typed
+    and checked."""
     names = [c.name for c in system.components]
     for comp in scenario.parameters:
         if comp not in names:
@@ -25,7 +27,7 @@ def _parameters(scenario: Scenario, system, mds: dict, domain: Domain, problems:
     params = {}
     for c in system.components:
         model = mds[c.name].modelName
-        values = domain.parameters(model, c.parameters, scenario.parameters.get(c.name, {}))
+        values = domain.schema.parameters(model, c.parameters, scenario.parameters.get(c.name, {}))
         variables = {v.name: v for v in mds[c.name].modelVariables}
         for k in values:
             v = variables.get(k)
@@ -35,7 +37,7 @@ def _parameters(scenario: Scenario, system, mds: dict, domain: Domain, problems:
                     f"parameters.{c.name}.{k}: {model} has no parameter {k!r} (parameters: {allowed})"
                 )
         values = {k: v for k, v in values.items() if k in variables and variables[k].causality == "parameter"}
-        coerced, found = domain.coerce(model, variables, values, f"parameters.{c.name}")
+        coerced, found = domain.schema.coerce(model, variables, values, f"parameters.{c.name}")
         problems += found
         params[c.name] = coerced
     return params
@@ -83,13 +85,11 @@ def models(system, mds: dict) -> dict:
     return {c.name: mds[c.name].modelName for c in system.components}
 
 
-def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = True):
-    """Read the scenario's system, let the domain prepare its FMUs (``build``), check everything against
-    the FMUs. Returns ``(system, model_descriptions, parameters)`` with the effective parameters per
+def load_system(scenario: Scenario, *, domain: Domain = GENERIC):
+    """Read the scenario's system and check everything against its FMUs (as they are: the caller builds
+    them first). Returns ``(system, model_descriptions, parameters)`` with the effective parameters per
     component."""
     system = read_system(scenario.system)
-    if build:
-        domain.prepare(system)
     problems = []
     mds = {}
     for c in system.components:
@@ -124,20 +124,21 @@ def load_system(scenario: Scenario, *, domain: Domain = GENERIC, build: bool = T
     return system, mds, params
 
 
-def check_scenario(path, *, domain: Domain = GENERIC, build: bool = True):
+def check_scenario(path, *, domain: Domain = GENERIC):
     """``scenario.load`` and ``load_system`` in one, listing every problem at once: a scenario file with
     problems of its own is checked against its system's FMUs too (what of it is valid), so that ``check``
-    does not list the file's problems first and the names it gets wrong only once those are fixed."""
+    does not list the file's problems first and the names it gets wrong only once those are fixed. The FMUs
+    are read as they are (the caller builds them first)."""
     from . import scenario as scenario_file
 
     try:
-        sc = scenario_file.load(path, domain=domain, build=build)
+        sc = scenario_file.load(path, domain=domain, build=False)
     except ScenarioError as exc:
         partial = getattr(exc, "partial", None)
         if partial is None or not partial.system.is_file():
             raise
         try:
-            load_system(partial, domain=domain, build=build)
+            load_system(partial, domain=domain)
         except ScenarioError as more:
             prefix = "" if more.path == exc.path else f"system {partial.system.name}: "
             extra = [f"{prefix}{p}" for p in more.problems if p not in exc.problems]
@@ -145,4 +146,4 @@ def check_scenario(path, *, domain: Domain = GENERIC, build: bool = True):
         except Exception:  # the file's own problems are the message; the rest waits for them
             pass
         raise
-    return (sc, *load_system(sc, domain=domain, build=build))
+    return (sc, *load_system(sc, domain=domain))

@@ -1,29 +1,32 @@
 """pneucosim's co-simulation runs: the generic engine (``engine/cosimulation.py``) with what pneucosim knows of its own
-FMUs handed in as its ``Domain``: their parameter classes and Table 2's per-variant defaults (validated
-before anything loads), the build before a run, the controller's event counters, the quarter car's physical
-limits (``limits.py``), the kernels' versions.
+FMUs handed in as its ``Domain`` (their parameter schema, ``models.SCHEMA``: each model's dataclass, which
+validates a scenario's values once, before anything loads; the default outputs; the quarter car's physical
+limits, ``limits.py``; the kernels' versions), the controller's event counters as an observer beside the
+recorder (``counter_events.py``), and the build of its FMUs run before (``prepare_fmus``: the engine builds
+nothing).
 
-``simulate`` and ``load_system`` are the engine's with that domain; ``RunResult``, ``Cosimulation`` and
-``make_algorithm`` are the engine's own.
+``load``, ``load_system``, ``check_scenario`` and ``simulate`` are the engine's with that domain, the FMUs
+built first (``build``); ``RunResult``, ``Cosimulation`` and ``make_algorithm`` are the engine's own.
 """
 
 from __future__ import annotations
 
 import re
 
-import numpy as np
-
 from ..engine import cosimulation as engine
-from ..engine import domain, recorder
+from ..engine import domain
 from ..engine import scenario as scenario_file
 from ..engine.cosimulation import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
+from ..engine.errors import ScenarioError
 from ..engine.scenario import Scenario
-from ..engine.system import SystemDescription
+from ..engine.system import SystemDescription, read_system
 from . import limits as _limits
 from . import models, regress_section
+from .counter_events import COUNTERS, CounterEvents
 
-#: the controller's counters (any instance's) -> the event they name
-_COUNTERS = (("ppf_violations", "ppf_bound_violated"), ("guard_active", "thetaG_guard_active"))
+#: (counter, event) pairs of the controller's events (``report.py`` reads them)
+_COUNTERS = tuple(COUNTERS.items())
+
 #: what a pneucosim FMU logs when it initialises: ``<instance>: kernels native (lib...)`` (pythonfmu, see
 #: fmus/slavebase.py) or ``<instance>: native FMU (C kernels, no Python)`` (fmus/native/fmu.c)
 KERNEL_LINE = re.compile(r": kernels (.+)$|: native FMU \((.+)\)$")
@@ -44,8 +47,7 @@ def prepare_fmus(system: SystemDescription) -> list:
 class PneucosimDomain(domain.Domain):
     """What pneucosim knows of its four FMUs; other components are checked as the engine checks any."""
 
-    def prepare(self, system):
-        prepare_fmus(system)
+    schema = models.SCHEMA
 
     STUDIES = (regress_section.NAME,)
 
@@ -57,36 +59,6 @@ class PneucosimDomain(domain.Domain):
         if model in models.RECORD:
             return [name for name in models.RECORD[model] if name in outputs]
         return super().recorded(model, outputs)
-
-    def coerce(self, model, variables, values, where):
-        if model in models.PARAMS:
-            return models.coerce(model, values, where)
-        return super().coerce(model, variables, values, where)
-
-    def events(self, signals):
-        """The controller's PPF-bound violations and theta_G guard activity (first time and count). Only the
-        counters and the time are read (``signals`` may be a ``ResultsFile``: one pass over those columns)."""
-        counters = [n for n in signals if dict(_COUNTERS).get(n.rpartition(".")[2])]
-        if not counters:
-            return []
-        cols = recorder.columns(signals, ["time", *counters])
-        out, t = [], cols.get("time")
-        for name in counters:
-            counter = cols[name]
-            inst, _, var = name.rpartition(".")
-            event = dict(_COUNTERS).get(var)
-            if event and len(counter) and counter[-1] > 0:
-                first = int(np.argmax(counter > 0))
-                out.append(
-                    {
-                        "event": event,
-                        "instance": inst,
-                        "first_time": float(t[first]),
-                        "count": int(counter[-1]),
-                        "note": "controller sub-steps that started in this condition",
-                    }
-                )
-        return out
 
     def limits(self, settings, models, params):
         """The quarter car's physical limits (``limits.settings``): stops, pressure range, lift-off."""
@@ -137,25 +109,51 @@ def versions() -> dict:
     return domain.versions(DOMAIN)
 
 
+def _prepare_file(path) -> None:
+    """``prepare_fmus`` for the system of the scenario file at ``path`` (a file with problems: of what is
+    valid of it); nothing where its system cannot be read (loading the file says why)."""
+    try:
+        system = scenario_file.load(path, domain=DOMAIN, build=False).system
+    except ScenarioError as exc:
+        partial = getattr(exc, "partial", None)
+        if partial is None or not partial.system.is_file():
+            return
+        system = partial.system
+    try:
+        prepare_fmus(read_system(system))
+    except ScenarioError:
+        return
+
+
 def load(path, *, build: bool = True) -> Scenario:
     """``engine.scenario.load`` with pneucosim's domain: a file that names no outputs records the paper
     loop's (``models.RECORD``); ``build``: its FMUs built first where missing or stale."""
-    return scenario_file.load(path, domain=DOMAIN, build=build)
+    if build:
+        _prepare_file(path)
+    return scenario_file.load(path, domain=DOMAIN, build=False)
 
 
 def load_system(scenario: Scenario, *, build: bool = True):
-    """``engine.load_system`` with pneucosim's domain."""
-    return engine.load_system(scenario, domain=DOMAIN, build=build)
+    """``engine.load_system`` with pneucosim's domain; ``build``: the FMUs built first where missing or stale."""
+    if build:
+        prepare_fmus(read_system(scenario.system))
+    return engine.load_system(scenario, domain=DOMAIN)
 
 
 def check_scenario(path, *, build: bool = True):
     """``(scenario, system, model descriptions, parameters)`` of the scenario file at ``path``, every problem
-    of the file and against its FMUs listed at once (``engine.loading.check_scenario``)."""
+    of the file and against its FMUs listed at once (``engine.loading.check_scenario``); ``build``: the
+    FMUs built first."""
     from ..engine.loading import check_scenario as check
 
-    return check(path, domain=DOMAIN, build=build)
+    if build:
+        _prepare_file(path)
+    return check(path, domain=DOMAIN)
 
 
-def simulate(scenario: Scenario, **kwargs) -> RunResult:
-    """``engine.simulate`` with pneucosim's domain (``out_dir``, ``stop``, ``progress``, ``build``, ``hook``)."""
-    return engine.simulate(scenario, domain=DOMAIN, **kwargs)
+def simulate(scenario: Scenario, *, build: bool = True, **kwargs) -> RunResult:
+    """``engine.simulate`` with pneucosim's domain and the controller's events (``out_dir``, ``stop``,
+    ``progress``); ``build``: the FMUs built first where missing or stale."""
+    if build:
+        prepare_fmus(read_system(scenario.system))
+    return engine.simulate(scenario, domain=DOMAIN, observers=(CounterEvents(),), **kwargs)

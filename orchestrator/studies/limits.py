@@ -27,7 +27,7 @@ for the co-simulation and the monolithic reference, and their defaults follow th
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -104,7 +104,7 @@ def settings(user: dict, models: dict, params: dict) -> tuple[dict, list[str]]:
     """``(limits, problems)``: the effective limits of the system's plant (``Limits.as_dict``; ``{}`` where
     the system has no PneumaticQuarterCar) from the scenario's ``[limits]`` over the defaults of the
     effective ``z_M``, ``P_atm`` and the valve's ``P_s``. ``models``: instance -> model name; ``params``:
-    instance -> effective parameters."""
+    instance -> effective parameters, as the schema typed them (it validates them: not again here)."""
     from ...fmus.plant import PlantParams
     from ...fmus.valve import ValveParams
 
@@ -113,15 +113,19 @@ def settings(user: dict, models: dict, params: dict) -> tuple[dict, list[str]]:
     if not plants:
         named = [k for k in user if k != "strict"]
         return {}, found or [f"limits.{k}: the system has no {PLANT_MODEL} to limit" for k in named]
-    valves = [i for i, m in models.items() if m == VALVE_MODEL]
-    try:
-        pp = PlantParams(**params.get(plants[0], {}))
-        vp = ValveParams(**params.get(valves[0], {})) if len(valves) == 1 else ValveParams()
-    except Exception:  # the parameters' own problems are listed by the loader
-        return {}, found
     if found:
         return {}, found
+    valves = [i for i, m in models.items() if m == VALVE_MODEL]
+    pp = _effective(PlantParams, params.get(plants[0], {}))
+    vp = _effective(ValveParams, params.get(valves[0], {}) if len(valves) == 1 else {})
     return of(user, pp, vp, plants[0]).as_dict(), []
+
+
+def _effective(cls, values: dict):
+    """The fields of ``cls`` (a parameter dataclass) that the limits read: its defaults under ``values``."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(**{f.name: values.get(f.name, f.default) for f in fields(cls)})
 
 
 def of(user: dict, pp, vp, instance: str) -> Limits:

@@ -1,6 +1,8 @@
-"""What the orchestrator knows of pneucosim's own FMUs: their parameter dataclasses, so that scenario
-parameters are validated before anything is loaded (the FMUs check them again at initialization), and the
-outputs a scenario records when it names none."""
+"""What the orchestrator knows of pneucosim's own FMUs: their parameter schema (``SCHEMA``: each model's
+parameter dataclass, which validates a scenario's values once, before anything is loaded; the FMU's own
+initialisation is the component's), and the outputs a scenario records when it names none. ``components``
+reads a scenario's parameters through the schema from its SSD alone, no FMU built or read (the monolithic
+reference)."""
 
 from __future__ import annotations
 
@@ -11,6 +13,9 @@ from ...fmus.plant import PlantParams
 from ...fmus.road import RoadParams
 from ...fmus.validation import ParameterError
 from ...fmus.valve import ValveParams
+from ..engine import domain
+from ..engine.errors import ScenarioError
+from ..engine.system import read_system
 
 PARAMS = {
     "PneumaticQuarterCar": PlantParams,
@@ -47,11 +52,11 @@ RECORD = {
 INT32 = (-(2**31), 2**31 - 1)
 
 
-def coerce(model: str, values: dict, where: str) -> tuple[dict, list[str]]:
-    """Values converted to the field types of the model's dataclass, and the problems found (with ranges)."""
-    cls = PARAMS.get(model)
-    if cls is None:
-        return dict(values), []
+def check(model: str, values: dict, where: str) -> tuple[object | None, dict, list[str]]:
+    """``(parameters, values, problems)``: ``values`` converted to the field types of the model's dataclass
+    and the dataclass made of them (it validates them, the one check on the way to the FMU), or None with
+    every problem found (with ranges)."""
+    cls = PARAMS[model]
     fields = {f.name: f for f in dataclasses.fields(cls)}
     problems, out = [], {}
     for k, v in values.items():
@@ -73,9 +78,70 @@ def coerce(model: str, values: dict, where: str) -> tuple[dict, list[str]]:
             out[k] = v
         else:
             problems.append(f"{where}.{k} = {v!r}: must be {'an integer' if kind is int else kind.__name__}")
-    if not problems:
+    if problems:
+        return None, out, problems
+    try:
+        return cls(**out), out, []
+    except ParameterError as exc:
+        return None, out, [f"{where}: {p}" for p in exc.problems]
+
+
+class PneucosimSchema(domain.Schema):
+    """pneucosim's four models typed and validated by their parameter dataclasses; any other model as the
+    engine's schema checks it (its model description's types)."""
+
+    def coerce(self, model, variables, values, where):
+        if model in PARAMS:
+            return check(model, values, where)[1:]
+        return super().coerce(model, variables, values, where)
+
+
+SCHEMA = PneucosimSchema()
+
+
+def model_of(component) -> str:
+    """The model of a component of pneucosim's, its FMU not built nor loaded: pneucosim's builders name each
+    FMU after its model (``fmus/build/AdaptiveFuzzyController.fmu``, ``.../native/...``); an FMU named
+    otherwise (a study's copy, ``plant.fmu``) is asked its model description's ``modelName``, where it is."""
+    if component.source.stem in PARAMS or not component.source.is_file():
+        return component.source.stem
+    from ..engine.archive import check_archive
+
+    return check_archive(component.source).modelName
+
+
+def components(scenario) -> tuple:
+    """``(system, {instance: (model, parameters)})`` of the scenario's system, every component one of
+    pneucosim's models with its effective parameters (the SSD's bindings, then the scenario's overrides)
+    as its dataclass, checked once by ``SCHEMA``; from the SSD and the scenario alone (no FMU is built or
+    read). ``ScenarioError`` lists every problem: a component of another model, a parameter that is not
+    one, a value out of range."""
+    system = read_system(scenario.system)
+    names = [c.name for c in system.components]
+    problems = [f"parameters.{comp}: no component {comp!r} in {system.path.name} (components: {', '.join(names)})"
+                for comp in scenario.parameters if comp not in names]  # fmt: skip
+    out = {}
+    for c in system.components:
         try:
-            cls(**out)
-        except ParameterError as exc:
-            problems += [f"{where}: {p}" for p in exc.problems]
-    return out, problems
+            model = model_of(c)
+        except Exception as exc:  # an archive refused: its message says why
+            problems.append(f"component {c.name}: {exc}")
+            continue
+        if model not in PARAMS:
+            problems.append(
+                f"component {c.name}: {c.source.name} is none of pneucosim's models ({', '.join(PARAMS)})"
+            )
+            continue
+        values = SCHEMA.parameters(model, c.parameters, scenario.parameters.get(c.name, {}))
+        params, _, found = check(model, values, f"parameters.{c.name}")
+        problems += found
+        out[c.name] = (model, params)
+    if problems:
+        raise ScenarioError(scenario.path, problems)
+    return system, out
+
+
+def default_record(system) -> tuple[str, ...]:
+    """What a scenario of pneucosim's models that names no ``output.variables`` records (``RECORD`` per
+    component, in the system's order: the default ``cosim.load`` reads from the FMUs)."""
+    return tuple(f"{c.name}.{name}" for c in system.components for name in RECORD.get(model_of(c), ()))
