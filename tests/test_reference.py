@@ -143,3 +143,72 @@ def test_reference_and_cosimulation_count_the_guard_alike():
     assert abs(ref_fraction - co_fraction) < 0.02, (ref_fraction, co_fraction)
     assert np.all(np.diff(ref["controller.guard_active"]) >= 0)
     assert ref["controller.guard_active"][0] == 0
+
+
+def test_the_reference_reads_its_parameters_with_no_fmu_built_or_read(tmp_path, monkeypatch):
+    """The reference takes its parameters through the schema from the SSD and the scenario: its system may
+    name FMUs that do not exist, nothing is built, and it gives the shipped scenario's numbers bit for bit;
+    a bad value is refused by the component's dataclass, the one check on the way."""
+    from pneucosim.controller.params import ControllerGains
+    from pneucosim.fmus import builder, native_build
+    from pneucosim.orchestrator.engine import archive
+    from pneucosim.orchestrator.engine.errors import ScenarioError
+    from pneucosim.orchestrator.studies import cosim
+
+    shipped = cosim.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=0.5)
+    want = reference.simulate(shipped).signals
+    (tmp_path / "empty").mkdir()
+    ssd = (ROOT / "scenarios" / "paper-loop.ssd").read_text().replace("../fmus/build/", "empty/")
+    (tmp_path / "loop.ssd").write_text(ssd)
+    toml = (ROOT / "scenarios" / "paper-sine.toml").read_text().replace('"paper-loop.ssd"', '"loop.ssd"')
+    (tmp_path / "s.toml").write_text(toml)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the reference built or read an FMU")
+
+    for module, name in (
+        (builder, "ensure_built"),
+        (native_build, "ensure_built"),
+        (archive, "check_archive"),
+    ):
+        monkeypatch.setattr(module, name, refuse)
+    checks = []
+    post_init = ControllerGains.__post_init__
+    monkeypatch.setattr(ControllerGains, "__post_init__", lambda g: (checks.append(g), post_init(g))[1])
+    sc = cosim.load(tmp_path / "s.toml", build=False).with_changes(stop_time=0.5)
+    assert sc.record is None  # no FMU to read the default from: the reference knows the paper loop's
+    got = reference.simulate(sc)
+    assert got.complete and list(got.signals) == list(want)
+    for name in want:
+        assert got.signals[name].tobytes() == want[name].tobytes(), name
+    assert len(checks) == 1  # the schema's check, once; nothing validates the gains again
+    with pytest.raises(ScenarioError, match=r"parameters.controller: ControllerGains.k1 = -1.0: must be > 0"):
+        reference.build(sc.with_changes(parameters={"controller": {"k1": -1.0}}))
+
+
+def test_the_reference_refuses_an_output_the_loop_does_not_have():
+    from pneucosim.orchestrator.engine.errors import ScenarioError
+
+    sc = _load("passive").with_changes(record=("plant.z_s", "plant.nothing"))
+    with pytest.raises(ScenarioError, match=r"'plant.nothing' is not an output of the paper loop"):
+        reference.build(sc)
+
+
+def test_the_reference_asks_an_fmu_named_otherwise_for_its_model(tmp_path):
+    """A study's copies of the FMUs named after their instances (``plant.fmu``): the model is the one their
+    model descriptions name, and the reference is the shipped one's."""
+    import shutil
+
+    from pneucosim.orchestrator.studies import cosim
+
+    shipped = cosim.load(ROOT / "scenarios" / "paper-sine-passive.toml")
+    ssd = (ROOT / "scenarios" / "paper-loop.ssd").read_text()
+    for name, model in (("road", "RoadProfile"), ("plant", "PneumaticQuarterCar"),
+                        ("controller", "AdaptiveFuzzyController"), ("valve", "ProportionalValve")):  # fmt: skip
+        shutil.copy(ROOT / "fmus" / "build" / f"{model}.fmu", tmp_path / f"{name}.fmu")
+        ssd = ssd.replace(f"../fmus/build/{model}.fmu", f"{name}.fmu")
+    (tmp_path / "loop.ssd").write_text(ssd)
+    loop = reference.build(shipped.with_changes(system=tmp_path / "loop.ssd"))
+    want = reference.build(shipped)
+    assert loop.roles == want.roles and loop.record == want.record
+    assert (loop.pp, loop.vp, loop.g) == (want.pp, want.vp, want.g)

@@ -1,6 +1,7 @@
 """The paper loop as one ODE ``dX/dt = f(t, X)`` over the same pure functions the FMUs call: road, plant,
 valve and controller (``build`` makes it from a scenario's system with the co-simulation's effective
-parameters). The monolithic reference (``reference.py``) and the in-process yardstick integrate it."""
+parameters, read through the parameter schema from the SSD and the scenario: no FMU is built or read). The
+monolithic reference (``reference.py``) and the in-process yardstick integrate it."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from ...fmus import native, plant, road, valve
 from ..engine.errors import ScenarioError
 from ..engine.runfolder import STOP, checkpoint
 from ..engine.scenario import Scenario
-from .cosim import load_system
+from . import models
 
 ROLES = {
     "PneumaticQuarterCar": "plant",
@@ -40,6 +41,9 @@ class ClosedLoop:
         self.pp, self.vp, self.g = pp, vp, g
         self.road = road.Road(rp)
         self.roles = roles  #: role -> component name
+        #: the outputs a run of it records, ``"component.variable"`` (``build``: the scenario's, or the paper
+        #: loop's default where it names none)
+        self.record: tuple = ()
         self.calls = 0
         #: ``stop()`` returning True ends a solve early (``simulate(stop=...)``)
         self.stop = None
@@ -209,28 +213,29 @@ RELEASE_POLLS = 256
 
 
 def build(scenario: Scenario) -> ClosedLoop:
-    """The closed loop of the scenario's system, with the effective parameters the co-simulation uses."""
-    system, mds, params = load_system(scenario)
+    """The closed loop of the scenario's system, with the effective parameters the co-simulation uses: each
+    component's parameter dataclass as the schema checked it (``models.components``), no FMU built or read."""
+    system, components = models.components(scenario)
     roles, p = {}, {}
-    for c in system.components:
-        role = ROLES.get(mds[c.name].modelName)
-        if role is None or role in roles:
+    for name, (model, params) in components.items():
+        role = ROLES[model]
+        if role in roles:
             raise ScenarioError(
                 system.path,
                 [
-                    f"component {c.name}: the reference knows only one each of "
-                    f"{', '.join(ROLES)}; {mds[c.name].modelName} is not supported"
+                    f"component {name}: the reference knows only one each of {', '.join(ROLES)}; {model} is twice"
                 ],
             )
-        roles[role] = c.name
-        p[role] = params[c.name]
+        roles[role] = name
+        p[role] = params
     missing = set(ROLES.values()) - set(roles)
     if missing:
         raise ScenarioError(system.path, [f"the reference needs a {', '.join(sorted(missing))} component"])
-    return ClosedLoop(
-        plant.PlantParams(**p["plant"]),
-        valve.ValveParams(**p["valve"]),
-        road.RoadParams(**p["road"]),
-        ctl.ControllerGains(**p["controller"]),
-        roles,
-    )
+    loop = ClosedLoop(p["plant"], p["valve"], p["road"], p["controller"], roles)
+    loop.record = scenario.record if scenario.record is not None else models.default_record(system)
+    known = loop.outputs(scenario.start_time, loop.initial(scenario.start_time))
+    unknown = [n for n in loop.record if n not in known]
+    if unknown:
+        raise ScenarioError(scenario.path, [f"output.variables: {n!r} is not an output of the paper loop (outputs: "
+                                            f"{', '.join(known)})" for n in unknown])  # fmt: skip
+    return loop

@@ -4,7 +4,9 @@ It calls the same pure functions the FMUs call (``fmus.plant.rhs``, ``fmus.valve
 ``controller.core.continuous``): one source of truth for every equation. Unlike the co-simulation, nothing
 is held over a step: the valve sees the controller's command and the controller sees the measurement
 continuously. Output has the co-simulation's names and format (``results.csv``, the same metrics), and its
-metadata the same physical-limit events (``limits.py``; a strict scenario fails on them as a run does).
+metadata the same physical-limit events (``limits.py``; a strict scenario fails on them as a run does). Its
+parameters come through the parameter schema from the SSD and the scenario (``closed_loop.build``): no FMU
+is built or read.
 
 Default solver: ``DOP853`` (explicit 8th order) with ``rtol = 1e-10`` and absolute tolerances scaled per
 state (1e-12 m, 1e-11 m/s, 1e-4 Pa, 1e-10 for controller states), ``max_step`` = the output interval. The
@@ -103,7 +105,7 @@ def simulate(
     from ..engine import recorder
 
     loop = build(scenario)
-    names = list(scenario.record)
+    names = list(loop.record)
     limits = _limits.of(scenario.limits, loop.pp, loop.vp, loop.roles["plant"])
     counter = _limits.Counter(limits)
     rows = len(_t_eval(scenario))
