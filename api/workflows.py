@@ -149,18 +149,18 @@ def reference(
     Result
         As ``run``'s; ``metadata["reference"]`` names the integrator that ran and its right-hand side calls.
     """
-    from .orchestrator.studies import cosim
+    from .orchestrator.studies import closed_loop
     from .orchestrator.studies import reference as ref
 
     sc = load(scenario, **changes)
-    cosim.load_system(sc)
+    loop = closed_loop.build(sc)  # every problem before the folder is touched; no FMU is built or read
     tol = tolerances(method, rtol, integrator)
     if out is None:
-        run_ = ref.simulate(sc, tolerances=tol)
+        run_ = ref.simulate(sc, tolerances=tol, loop=loop)
         return Result(run_.signals, metrics_of(run_), run_.metadata, None, sc)
     out = Path(out)
     with RunFolder(out, "reference", overwrite=overwrite):
-        run_ = ref.simulate(sc, tolerances=tol, out_dir=out)
+        run_ = ref.simulate(sc, tolerances=tol, out_dir=out, loop=loop)
         return _written(run_, out, report)
 
 

@@ -90,8 +90,12 @@ def simulate(
     max_steps: int | None = None,
     keep: bool | None = None,
     observe=None,
+    loop=None,
 ) -> RunResult:
     """Integrate the scenario's closed loop; sample every output interval; write results like ``run``.
+
+    ``loop``: the scenario's ``closed_loop.build``, where the caller made it already (to check the scenario
+    before anything is written), so that its parameters are checked once.
 
     ``stop()`` returning True ends the solve early; so does a solve of more than ``max_steps`` DOP853 steps
     (counted in blocks of 64 by the compiled integrator, as rhs calls / 12 by ``solve_ivp``: a limit of
@@ -104,7 +108,7 @@ def simulate(
     the recorder's memory limit (``recorder.MEMORY_LIMIT``), as a co-simulation's."""
     from ..engine import recorder
 
-    loop = build(scenario)
+    loop = loop if loop is not None else build(scenario)
     names = list(loop.record)
     limits = _limits.of(scenario.limits, loop.pp, loop.vp, loop.roles["plant"])
     counter = _limits.Counter(limits)
