@@ -133,9 +133,12 @@ class BuildFailed(RuntimeError):
 
 
 def _pythonfmu_dir() -> Path:
-    import pythonfmu
+    """The installed pythonfmu package, found through its distribution: not ``import pythonfmu``, which
+    returns whatever ``sys.modules`` holds, e.g. the copy inside a stock pythonfmu FMU this process ran
+    (its extraction folder deleted since)."""
+    from importlib import metadata
 
-    return Path(pythonfmu.__file__).resolve().parent
+    return Path(metadata.distribution("pythonfmu").locate_file("pythonfmu")).resolve()
 
 
 def _bundle(spec: FmuSpec) -> dict[str, bytes]:
