@@ -66,11 +66,6 @@ class Domain:
         (``mds``: instance -> model description), each problem naming its key."""
         return []
 
-    def prepare(self, system: SystemDescription) -> None:
-        """Make the system's FMUs ready before ``scenario.load`` reads them for the default outputs (its
-        ``build``); nothing here. The engine's ``load_system`` and ``simulate`` build nothing: their
-        caller prepares the FMUs first."""
-
     def record(self, system: SystemDescription, mds: dict) -> tuple[str, ...]:
         """What a scenario that leaves out ``output.variables`` records: per component, in the system's order,
         the outputs ``recorded`` picks of its Real outputs (the recorder's kind). ``mds``: instance -> its

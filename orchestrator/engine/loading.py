@@ -132,7 +132,7 @@ def check_scenario(path, *, domain: Domain = GENERIC):
     from . import scenario as scenario_file
 
     try:
-        sc = scenario_file.load(path, domain=domain, build=False)
+        sc = scenario_file.load(path, domain=domain)
     except ScenarioError as exc:
         partial = getattr(exc, "partial", None)
         if partial is None or not partial.system.is_file():

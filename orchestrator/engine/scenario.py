@@ -48,24 +48,22 @@ from .scenario_spec import (  # noqa: F401 (this module's interface)
 from .system import read_system
 
 
-def load(path, *, domain: Domain = GENERIC, build: bool = True) -> Scenario:
+def load(path, *, domain: Domain = GENERIC) -> Scenario:
     """Read and validate a scenario file; raise ``ScenarioError`` listing every problem. A file that names no
     ``output.variables`` records ``domain``'s default for its system (``Domain.record``), read from the
-    FMUs, which the domain prepares first (``build``)."""
+    FMUs as they are: a caller whose FMUs are built on demand builds them first (``studies.cosim.load``)."""
     path = Path(path)
     sc = from_dict(toml_file.read(path, "scenario file"), path)
-    return sc if sc.record is not None else _with_default_record(sc, domain, build)
+    return sc if sc.record is not None else _with_default_record(sc, domain)
 
 
-def _with_default_record(sc: Scenario, domain: Domain, build: bool) -> Scenario:
+def _with_default_record(sc: Scenario, domain: Domain) -> Scenario:
     """``sc`` recording the domain's default outputs of its system; as it is (``record = None``) where the
     system or an FMU cannot be read: ``loading.load_system`` says why."""
     try:
         system = read_system(sc.system)
     except ScenarioError:
         return sc
-    if build:
-        domain.prepare(system)
     try:
         mds = {c.name: check_archive(c.source) for c in system.components}
     except Exception:  # any refusal of an archive: load_system lists them all

@@ -22,10 +22,7 @@ from ..engine.scenario import Scenario
 from ..engine.system import SystemDescription, read_system
 from . import limits as _limits
 from . import models, regress_section
-from .counter_events import COUNTERS, CounterEvents
-
-#: (counter, event) pairs of the controller's events (``report.py`` reads them)
-_COUNTERS = tuple(COUNTERS.items())
+from .counter_events import CounterEvents
 
 #: what a pneucosim FMU logs when it initialises: ``<instance>: kernels native (lib...)`` (pythonfmu, see
 #: fmus/slavebase.py) or ``<instance>: native FMU (C kernels, no Python)`` (fmus/native/fmu.c)
@@ -113,7 +110,7 @@ def _prepare_file(path) -> None:
     """``prepare_fmus`` for the system of the scenario file at ``path`` (a file with problems: of what is
     valid of it); nothing where its system cannot be read (loading the file says why)."""
     try:
-        system = scenario_file.load(path, domain=DOMAIN, build=False).system
+        system = scenario_file.load(path, domain=DOMAIN).system
     except ScenarioError as exc:
         partial = getattr(exc, "partial", None)
         if partial is None or not partial.system.is_file():
@@ -130,7 +127,7 @@ def load(path, *, build: bool = True) -> Scenario:
     loop's (``models.RECORD``); ``build``: its FMUs built first where missing or stale."""
     if build:
         _prepare_file(path)
-    return scenario_file.load(path, domain=DOMAIN, build=False)
+    return scenario_file.load(path, domain=DOMAIN)
 
 
 def load_system(scenario: Scenario, *, build: bool = True):

@@ -349,9 +349,9 @@ def limits_note(limits: dict, events: list) -> str:
 def _event_line(e: dict, totals: dict) -> str:
     """One event of the run's metadata; a count with its fraction, as in the table: a controller counter's
     of its sub-steps, a physical limit's of the recorded samples (the event says how many)."""
-    from .cosim import _COUNTERS  # (metric, event) pairs: the counters behind the controller's events
+    from .counter_events import COUNTERS  # metric -> event: the counters behind the controller's events
 
-    key = {event: k for k, event in _COUNTERS}.get(e["event"])
+    key = {event: k for k, event in COUNTERS.items()}.get(e["event"])
     parts = []
     for k, v in e.items():
         if k in ("event", "detail", "samples"):

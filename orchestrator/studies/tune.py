@@ -46,7 +46,6 @@ from ..engine.toml_file import (
     key,
     read_settings,
     rules,
-    tomllib,  # noqa: F401 (tune_search reads the base scenario with it)
     unknown_keys,
 )
 

@@ -12,8 +12,9 @@ import os
 import sys
 from pathlib import Path
 
+from ..engine import toml_file
 from .tasks import run_tasks, scenario_payload
-from .tune import FAILED, Tuning, evaluate, tomllib
+from .tune import FAILED, Tuning, evaluate
 
 LOG = "evaluations.jsonl"
 
@@ -275,7 +276,7 @@ def _toml_tables(data: dict, prefix: str = "") -> list[str]:
 def write_scenario(t: Tuning, values: dict, path: Path, *, score: float) -> Path:
     """The base scenario with the tuned values, as a scenario file at ``path`` (its system path rewritten
     relative to ``path``)."""
-    data = tomllib.loads(Path(t.base).read_text())
+    data = toml_file.read(t.base, "scenario file")
     system = (Path(t.base).parent / data["system"]).resolve()
     data["system"] = os.path.relpath(system, Path(path).resolve().parent)
     data.setdefault("parameters", {}).setdefault(t.component, {}).update(values)
