@@ -13,6 +13,8 @@ from pneucosim.orchestrator.engine.adaptive import AdaptiveJacobi
 from pneucosim.orchestrator.engine.master import Algorithm
 from pneucosim.orchestrator.studies import cosim, reference
 
+from tests.fault_system import SSD
+
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
 REC = ("plant.z_s", "plant.P", "controller.u", "valve.mdot")
@@ -111,26 +113,6 @@ def test_rollback_restores_every_fmu_exactly(monkeypatch):
         np.testing.assert_array_equal(second.signals[name], first.signals[name], err_msg=name)
 
 
-FAULT_SSD = """<?xml version="1.0" encoding="UTF-8"?>
-<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
-    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="faults">
-  <ssd:System name="faults">
-    <ssd:Elements>
-      <ssd:Component name="road" source="{build}/RoadProfile.fmu"/>
-      <ssd:Component name="plant" source="{build}/PneumaticQuarterCar.fmu"/>
-      <ssd:Component name="fault" source="{fault}"/>
-    </ssd:Elements>
-    <ssd:Connections>
-      <ssd:Connection startElement="road" startConnector="z_r" endElement="plant" endConnector="z_r"/>
-      <ssd:Connection startElement="road" startConnector="zdot_r" endElement="plant" endConnector="zdot_r"/>
-      <ssd:Connection startElement="fault" startConnector="mdot" endElement="plant" endConnector="mdot"/>
-      <ssd:Connection startElement="plant" startConnector="P" endElement="fault" endConnector="P"/>
-    </ssd:Connections>
-  </ssd:System>
-</ssd:SystemStructureDescription>
-"""
-
-
 def test_a_failed_adaptive_run_reports_the_time_it_reached(tmp_path):
     """The fault FMU (with state, so the step can roll back) fails in ``fmi2DoStep`` from t = 50.3 ms on: the
     run stands at the accepted point the failing step started from, and says so, between output rows."""
@@ -141,7 +123,7 @@ def test_a_failed_adaptive_run_reports_the_time_it_reached(tmp_path):
         canGetAndSetFMUstate=True,
     )
     (tmp_path / "faults.ssd").write_text(
-        FAULT_SSD.format(build=(ROOT / "fmus" / "build").as_posix(), fault=fault.as_posix())
+        SSD.format(build=(ROOT / "fmus" / "build").as_posix(), fault=fault.as_posix())
     )
     (tmp_path / "fault.toml").write_text("""system = "faults.ssd"
 experiment = { stop_time = 0.2 }

@@ -20,28 +20,11 @@ from pneucosim.orchestrator.engine.errors import FmuRefused
 from pneucosim.orchestrator.engine.fmi import FmuSlave, check_archive
 from pneucosim.orchestrator.studies import cosim
 
+from tests.fault_system import SSD
+
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "fmus" / "build"
-
-SSD = """<?xml version="1.0" encoding="UTF-8"?>
-<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
-    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0" name="faults">
-  <ssd:System name="faults">
-    <ssd:Elements>
-      <ssd:Component name="road" source="{build}/RoadProfile.fmu"/>
-      <ssd:Component name="plant" source="{build}/PneumaticQuarterCar.fmu"/>
-      <ssd:Component name="fault" source="{fault}"/>
-    </ssd:Elements>
-    <ssd:Connections>
-      <ssd:Connection startElement="road" startConnector="z_r" endElement="plant" endConnector="z_r"/>
-      <ssd:Connection startElement="road" startConnector="zdot_r" endElement="plant" endConnector="zdot_r"/>
-      <ssd:Connection startElement="fault" startConnector="mdot" endElement="plant" endConnector="mdot"/>
-      <ssd:Connection startElement="plant" startConnector="P" endElement="fault" endConnector="P"/>
-    </ssd:Connections>
-  </ssd:System>
-</ssd:SystemStructureDescription>
-"""
 
 
 @pytest.fixture(scope="module")
