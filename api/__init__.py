@@ -38,7 +38,7 @@ def _leave_at_once(signum, frame) -> None:
 
 
 # The console script ``pneucosim-cli`` imports this package first: from here on no signal of its start-up
-# gives a traceback (orchestrator/cli.py takes over). The launcher ``pneucosim`` (orchestrator/bin/) starts it
+# gives a traceback (orchestrator/cli/main.py takes over). The launcher ``pneucosim`` (orchestrator/bin/) starts it
 # with these signals blocked, so that one sent while the interpreter started waits for this handler: unblocked
 # here, it ends the command at once. Imported by anything else, the package changes nothing.
 if _os.path.basename(getattr(_sys.modules.get("__main__"), "__file__", None) or "") in (

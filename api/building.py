@@ -27,7 +27,7 @@ def build(out=None, *, native: bool = False, strict: bool = False) -> list[Path]
     list of pathlib.Path
         The FMUs written; ``.warnings`` lists what they lack.
     """
-    from .fmus import builder, native_build
+    from .fmus.wrappers import builder, native_build
 
     if native:
         out = Path(out).resolve() if out else native_build.DEFAULT_OUT
@@ -47,7 +47,7 @@ def build(out=None, *, native: bool = False, strict: bool = False) -> list[Path]
     out = Path(out).resolve() if out else builder.DEFAULT_OUT
     check_writable(out, "--out", folder=True)
     if strict:
-        from .fmus import native as kernels
+        from .fmus.numerics import native as kernels
 
         try:
             kernels.bundle_files()  # what the FMUs would bundle: a library compiled here and verified
@@ -56,7 +56,7 @@ def build(out=None, *, native: bool = False, strict: bool = False) -> list[Path]
     paths = BuildResult(builder.build(out))  # without kernels it warns on stderr itself
     import shutil
 
-    from .fmus import native as kernels
+    from .fmus.numerics import native as kernels
 
     if shutil.which(kernels.MINGW) is None:
         paths.warnings.append(
@@ -77,4 +77,4 @@ class BuildResult(list):
 
 class BuildError(RuntimeError):
     """An FMU could not be built as asked (``strict``, or a compiler that failed); a failure of pythonfmu's
-    builder itself is ``fmus.builder.BuildFailed``."""
+    builder itself is ``fmus.wrappers.builder.BuildFailed``."""

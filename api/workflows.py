@@ -1,6 +1,6 @@
 """The workflows of ``pneucosim``'s command line, as functions: ``load``, ``run`` and ``reference`` here,
 ``compare`` and ``regress`` in ``comparisons``, ``build`` in ``building``. Each ``pneucosim`` sub-command is
-a thin layer over one of them (``orchestrator/commands.py``); what a function writes into ``out`` is what
+a thin layer over one of them (``orchestrator/cli/commands.py``); what a function writes into ``out`` is what
 the command writes.
 
 A scenario is a TOML file (docs/coupling.md lists its keys) or a ``Scenario`` that ``load`` returned.

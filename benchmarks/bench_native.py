@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.fmus import layout, native_build  # noqa: E402
+from pneucosim.fmus.wrappers import layout, native_build  # noqa: E402
 from pneucosim.orchestrator.engine.ssd_write import write_ssd  # noqa: E402
 from pneucosim.orchestrator.studies import cosim  # noqa: E402
 

@@ -19,7 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pneucosim.fmus import builder  # noqa: E402
+from pneucosim.fmus.wrappers import builder  # noqa: E402
 
 from benchmarks.common import machine, write  # noqa: E402
 from tests import clean_host  # noqa: E402

@@ -31,7 +31,7 @@ class {cls}(Fmi2Slave):
         return True
 
 # pythonfmu's loader re-runs this module at every fmi2Instantiate and then drops one reference too many to its
-# namespace; one reference per run, held by nothing, keeps the count at or above its holders (fmus/builder.py)
+# namespace; one reference per run, held by nothing, keeps the count at or above its holders (fmus/wrappers/builder.py)
 import ctypes  # noqa: E402
 
 ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
@@ -40,11 +40,11 @@ ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
 
 def build(out: Path) -> dict[str, Path]:
     """Build one null FMU per pneucosim FMU into ``out``; model name -> path."""
-    from pneucosim.fmus.adaptive_fuzzy_controller_fmu import AdaptiveFuzzyController
-    from pneucosim.fmus.builder import build_script
-    from pneucosim.fmus.pneumatic_quarter_car_fmu import PneumaticQuarterCar
-    from pneucosim.fmus.proportional_valve_fmu import ProportionalValve
-    from pneucosim.fmus.road_profile_fmu import RoadProfile
+    from pneucosim.fmus.wrappers.adaptive_fuzzy_controller_fmu import AdaptiveFuzzyController
+    from pneucosim.fmus.wrappers.builder import build_script
+    from pneucosim.fmus.wrappers.pneumatic_quarter_car_fmu import PneumaticQuarterCar
+    from pneucosim.fmus.wrappers.proportional_valve_fmu import ProportionalValve
+    from pneucosim.fmus.wrappers.road_profile_fmu import RoadProfile
 
     paths = {}
     out.mkdir(parents=True, exist_ok=True)

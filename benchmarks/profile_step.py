@@ -22,12 +22,12 @@ from benchmarks.common import machine, write  # noqa: E402
 
 LAYERS = {
     "controller model (controller/)": ("/controller/",),
-    "plant model and the RK4 integrator (fmus/plant.py, integrators.py; RK4 of both)": (
-        "/fmus/plant.py",
-        "/fmus/integrators.py",
+    "plant model and the RK4 integrator (fmus/models/plant.py, integrators.py; RK4 of both)": (
+        "/fmus/models/plant.py",
+        "/fmus/numerics/integrators.py",
     ),
-    "valve and road models": ("/fmus/valve.py", "/fmus/road.py"),
-    "FMU wrappers (slavebase, *_fmu.py, pythonfmu)": ("/fmus/slavebase.py", "_fmu.py", "pythonfmu"),
+    "valve and road models": ("/fmus/models/valve.py", "/fmus/models/road.py"),
+    "FMU wrappers (slavebase, *_fmu.py, pythonfmu)": ("/fmus/wrappers/slavebase.py", "_fmu.py", "pythonfmu"),
     "master (orchestrator/)": ("/orchestrator/",),
 }
 

@@ -8,7 +8,7 @@ A controller is a dynamic system with explicit state::
 
 ``y`` is the measurement ``(z_s, zdot_s, z_u, zdot_u, x5)`` (``measurement`` forms it from the controller's
 inputs); the proposed controller reads only ``y[0]``.
-No FMI here: ``fmus/adaptive_fuzzy_controller_fmu.py`` wraps this package.
+No FMI here: ``fmus/wrappers/adaptive_fuzzy_controller_fmu.py`` wraps this package.
 """
 
 from .core import DIAGNOSTICS, ControllerState, Stepper, advance, init, measurement, outputs, step

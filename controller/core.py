@@ -9,7 +9,7 @@ PPF-bound violations and the ``theta_G`` guard are evaluated at the start of eve
 never hidden.
 
 ``advance``, ``continuous``, ``flags`` and ``outputs`` are the calls of the backend chosen once for the process
-(``kernels.py``: the compiled kernels of ``fmus/native`` where they load, the Python specification
+(``kernels.py``: the compiled kernels of ``fmus/numerics/native`` where they load, the Python specification
 otherwise; the same bits either way); ``Stepper`` (``stepper.py``) is the same on that backend.
 """
 

@@ -1,8 +1,8 @@
 """The controller's two backends behind the same calls: ``PythonKernels``, the specification (``variants.py``),
-and ``NativeKernels``, the compiled ``fmus/native/kernels.c`` (the same bits); ``stepper.py`` holds each one's
+and ``NativeKernels``, the compiled ``fmus/numerics/native/kernels.c`` (the same bits); ``stepper.py`` holds each one's
 ``Stepper``.
 
-``backend()`` is the one ``fmus.native.backend`` chose for this process, once; ``core`` calls it and never
+``backend()`` is the one ``fmus.numerics.native.backend`` chose for this process, once; ``core`` calls it and never
 asks which path it is on. Each Python method names its C twin. Where the kernel reports a failure (a
 non-finite state) or cannot take the arguments (a state or measurement of another length), the native
 backend hands the call to the Python one, which raises with the full message.
@@ -14,9 +14,9 @@ import ctypes
 import math
 from dataclasses import dataclass
 
-from ..fmus import native
-from ..fmus.integrators import substeps
-from ..fmus.validation import StateError
+from ..fmus.numerics import native
+from ..fmus.numerics.integrators import substeps
+from ..fmus.numerics.validation import StateError
 from . import ppf, variants
 from .params import VARIANTS, ControllerGains
 
@@ -54,7 +54,7 @@ class PythonKernels:
         """RK4 sub-steps of at most ``g.max_internal_step`` from ``t`` over ``dt`` [s], ``y`` held, the events
         counted per sub-step; ``StateError`` where the state becomes non-finite.
 
-        C twin: ``pnc_controller_advance`` (fmus/native/kernels.c).
+        C twin: ``pnc_controller_advance`` (fmus/numerics/native/kernels.c).
         """
         n = substeps(dt, g.max_internal_step)
         h = dt / n
@@ -76,14 +76,14 @@ class PythonKernels:
     def continuous(self, x, y, t: float, g: ControllerGains):
         """``(u, dx/dt)`` for ODE state ``x`` and measurement ``y`` at ``t``.
 
-        C twin: ``pnc_controller_continuous`` (fmus/native/kernels.c).
+        C twin: ``pnc_controller_continuous`` (fmus/numerics/native/kernels.c).
         """
         return variants.of(g).continuous(x, y, t, g)
 
     def flags(self, state: ControllerState, y, t: float, g: ControllerGains) -> tuple[bool, bool]:
         """``(PPF bound broken, theta_G guard active)`` at ``t``.
 
-        C twin: ``pnc_controller_flags`` (fmus/native/kernels.c).
+        C twin: ``pnc_controller_flags`` (fmus/numerics/native/kernels.c).
         """
         _, violated, guarded, _ = variants.of(g).command(state.x, y, t, g)
         return bool(violated), bool(guarded)
@@ -91,14 +91,14 @@ class PythonKernels:
     def command(self, state: ControllerState, y, t: float, g: ControllerGains) -> float:
         """The command ``u`` at ``t``: the first of ``outputs``, without the diagnostics.
 
-        C twin: ``pnc_controller_outputs`` (fmus/native/kernels.c), its first output.
+        C twin: ``pnc_controller_outputs`` (fmus/numerics/native/kernels.c), its first output.
         """
         return variants.of(g).command(state.x, y, t, g)[0]
 
     def outputs(self, state: ControllerState, y, t: float, g: ControllerGains) -> list[float]:
         """The diagnostics in the order of ``core.DIAGNOSTICS`` at ``t`` for measurement ``y``.
 
-        C twin: ``pnc_controller_outputs`` (fmus/native/kernels.c), the first 11; the counters follow.
+        C twin: ``pnc_controller_outputs`` (fmus/numerics/native/kernels.c), the first 11; the counters follow.
         """
         variant = variants.of(g)
         u, _, _, law = variant.command(state.x, y, t, g)
@@ -120,7 +120,7 @@ class PythonKernels:
 
 
 def _gains_extra(g: ControllerGains) -> tuple:
-    """The derived values the C struct ``Gains`` carries after the dataclass fields (``fmus/layout.py``)."""
+    """The derived values the C struct ``Gains`` carries after the dataclass fields (``fmus/wrappers/layout.py``)."""
     return (g.g3_nominal, g.ppf_offset, g.x5_from_pressure)
 
 
@@ -199,5 +199,5 @@ class NativeKernels:
 
 def backend():
     """The controller's backend for this process: ``NativeKernels`` where the kernels load, else
-    ``PythonKernels`` (``fmus.native.backend``: chosen once)."""
+    ``PythonKernels`` (``fmus.numerics.native.backend``: chosen once)."""
     return native.backend(PythonKernels, NativeKernels)

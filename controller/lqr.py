@@ -36,7 +36,7 @@ NEWTON = 12
 
 
 def _sat(w: float, u_L: float) -> float:
-    """The valve's saturation (2), as ``fmus/valve.py`` computes it."""
+    """The valve's saturation (2), as ``fmus/models/valve.py`` computes it."""
     return u_L * math.erf(math.sqrt(math.pi) * w / (2.0 * u_L))
 
 

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from ..fmus.validation import ParameterError, check_fields, param, require
+from ..fmus.numerics.validation import ParameterError, check_fields, param, require
 
 VARIANTS = ("proposed", "passive", "backstepping", "back_cfc", "back_ppf", "lqr")
 #: where the full-state laws take x5 from: the bellow pressure with the nominal mass, or the plant's x5
@@ -141,7 +141,7 @@ class ControllerGains:
         "valve_q_a",
         "valve_q_b",
     )
-    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/layout.py)
+    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/wrappers/layout.py)
     RULES: ClassVar[dict] = {
         **{name: ("pos",) for name in _POSITIVE},
         **{name: ("nonneg",) for name in _NONNEG},

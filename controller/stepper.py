@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import ctypes
 
-from ..fmus import native
+from ..fmus.numerics import native
 from .kernels import ControllerState, NativeKernels, PythonKernels, backend
 from .params import ControllerGains
 

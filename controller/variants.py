@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from ..fmus.integrators import rk4_step
+from ..fmus.numerics.integrators import rk4_step
 from . import baselines, fuzzy, lqr, proposed
 from .params import ControllerGains
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 from hypothesis import settings
-from pneucosim.fmus import builder
+from pneucosim.fmus.wrappers import builder
 
 # Every property test draws the same cases on every run and machine: derandomized, no example database
 # (a database would replay cases found by earlier runs, so a clean clone and a used checkout would differ).

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pneucosim import controller as ctl
-from pneucosim.fmus import plant, road, valve
+from pneucosim.fmus.models import plant, road, valve
 
 
 def run(variant: str, t_end: float = 10.0, h: float = 1e-3, **gains):

@@ -133,7 +133,7 @@ def digests(out: Path, *, only: str = "all") -> dict:
 
 if __name__ == "__main__":
     print(json.dumps(digests(Path(sys.argv[1]), only=sys.argv[2] if len(sys.argv) > 2 else "all")))
-    # leave as the command line does (orchestrator/cli.py entry): without the interpreter's shutdown, which in
+    # leave as the command line does (orchestrator/cli/main.py entry): without the interpreter's shutdown, which in
     # about 1 of 20 such long processes (every scenario, a sweep and a tuning in one) still aborted after the
     # digests were out ("corrupted double-linked list"; not reproduced in 14 more, cause not found)
     sys.stdout.flush()

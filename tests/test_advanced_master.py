@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pneucosim.fmus.builder import build_script
+from pneucosim.fmus.wrappers.builder import build_script
 from pneucosim.orchestrator.cli import main
 from pneucosim.orchestrator.engine import algorithms, cosimulation, scenario
 from pneucosim.orchestrator.engine.adaptive import AdaptiveJacobi

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
-from pneucosim.fmus import builder
+from pneucosim.fmus.wrappers import builder
 from pneucosim.orchestrator.cli import main
 from pneucosim.orchestrator.engine import scenario
 from pneucosim.orchestrator.studies import cosim
@@ -98,15 +98,15 @@ def test_an_fmu_of_another_build_loads_beside_them(fmpy_host, built, tmp_path):
     copy = tmp_path / "copy"
     for folder in ("fmus", "controller"):
         shutil.copytree(ROOT / folder, copy / "pneucosim" / folder, ignore=shutil.ignore_patterns("build"))
-    plant = copy / "pneucosim" / "fmus" / "plant.py"
+    plant = copy / "pneucosim" / "fmus" / "models" / "plant.py"
     text = plant.read_text()
     assert text.count("9.81") >= 1
     plant.write_text(text.replace("9.81", "9.80665"))
     other = tmp_path / "other"
     code = (
-        f"import runpy, sys; sys.path.insert(0, {str(copy)!r}); import pneucosim.fmus.builder as b; "
+        f"import runpy, sys; sys.path.insert(0, {str(copy)!r}); import pneucosim.fmus.wrappers.builder as b; "
         f"assert b.__file__.startswith({str(copy)!r}), b.__file__; "
-        "runpy.run_module('pneucosim.fmus.builder', run_name='__main__')"
+        "runpy.run_module('pneucosim.fmus.wrappers.builder', run_name='__main__')"
     )
     subprocess.run(
         [sys.executable, "-I", "-c", code, str(other), "PneumaticQuarterCar"], check=True, cwd=tmp_path

@@ -9,8 +9,8 @@ import pytest
 from numpy.testing import assert_allclose
 from pneucosim import controller as ctl
 from pneucosim.controller import baselines, command_filter, fuzzy, observer, ppf
-from pneucosim.fmus.integrators import rk4
-from pneucosim.fmus.validation import ParameterError
+from pneucosim.fmus.numerics.integrators import rk4
+from pneucosim.fmus.numerics.validation import ParameterError
 
 from tests import plain_loop
 

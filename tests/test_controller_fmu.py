@@ -37,7 +37,7 @@ def test_recorded_input_reproduces_in_process_command(fmu_dir, variant):
     )
     g = ctl.ControllerGains(**start)
     # the inputs left unset keep their start values: the bellow pressure P at the nominal equilibrium
-    from pneucosim.fmus.adaptive_fuzzy_controller_fmu import P_EQUILIBRIUM
+    from pneucosim.fmus.wrappers.adaptive_fuzzy_controller_fmu import P_EQUILIBRIUM
 
     y = ctl.measurement((z[0], 0.0, 0.0, 0.0, 0.0, P_EQUILIBRIUM), g)
     s = ctl.init(g, y, 0.0)
@@ -92,7 +92,7 @@ def test_get_set_fmu_state_replays_identically(fmu_dir):
 @pytest.fixture(scope="module")
 def native_fmu_dir(tmp_path_factory):
     """The native FMUs, built for this module (about 6 s)."""
-    from pneucosim.fmus import native_build
+    from pneucosim.fmus.wrappers import native_build
 
     out = tmp_path_factory.mktemp("native")
     native_build.build(out)

@@ -213,7 +213,7 @@ def test_compare_with_a_variant_that_stops_is_a_comparison_and_says_so(tmp_path,
 
 def test_the_engine_builds_nothing_the_studies_build_before_it(monkeypatch):
     """``engine.simulate`` runs the FMUs as they are; ``cosim.simulate`` builds pneucosim's first."""
-    from pneucosim.fmus import builder, native_build
+    from pneucosim.fmus.wrappers import builder, native_build
     from pneucosim.orchestrator.engine import cosimulation as engine
     from pneucosim.orchestrator.studies.counter_events import CounterEvents
 

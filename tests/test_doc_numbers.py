@@ -184,8 +184,8 @@ def _wk_routes(result) -> Metrics:
 def _defaults():
     """The FMUs' default parameters, the dataclasses they are built from: ``defaults().controller.g3_nominal``."""
     from pneucosim.controller.params import ControllerGains
-    from pneucosim.fmus.plant import PlantParams
-    from pneucosim.fmus.valve import ValveParams
+    from pneucosim.fmus.models.plant import PlantParams
+    from pneucosim.fmus.models.valve import ValveParams
 
     return Metrics(plant=PlantParams(), valve=ValveParams(), controller=ControllerGains())
 
@@ -220,7 +220,7 @@ def _start():
     (``deficit``), the body's acceleration then [m/s²] (``acceleration``), the valve's flow at the command
     ``u_L`` [kg/s] (``flow``) and the time it takes that flow to make up the deficit [s] (``fill_time``),
     filling adiabatically at the initial bellow height."""
-    from pneucosim.fmus import plant, valve
+    from pneucosim.fmus.models import plant, valve
 
     p, v = plant.PlantParams(), valve.ValveParams()
     x = plant.initial_state(p)

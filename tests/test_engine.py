@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from pneucosim.fmus.builder import build_script
+from pneucosim.fmus.wrappers.builder import build_script
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parent.parent
@@ -78,11 +78,11 @@ def test_the_engine_runs_foreign_fmus_without_pneucosims_models(foreign):
     # nothing of the models, the controller, the builder, the kernels or the studies (pneucosim's domain)
     domain = (
         "controller",
-        "fmus.plant",
-        "fmus.valve",
-        "fmus.road",
-        "fmus.builder",
-        "fmus.native",
+        "fmus.models.plant",
+        "fmus.models.valve",
+        "fmus.models.road",
+        "fmus.wrappers.builder",
+        "fmus.numerics.native",
         "orchestrator.studies",
     )
     loaded = {m.removeprefix("pneucosim.") for m in got["modules"]}

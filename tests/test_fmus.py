@@ -10,7 +10,7 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from numpy.testing import assert_allclose
-from pneucosim.fmus import plant, road, valve
+from pneucosim.fmus.models import plant, road, valve
 
 pytestmark = pytest.mark.integration
 H = 1e-3

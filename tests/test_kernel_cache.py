@@ -1,4 +1,4 @@
-"""The kernel cache (fmus/native): a bad library in it is found, compiled again or removed, never loaded and
+"""The kernel cache (fmus/numerics/native): a bad library in it is found, compiled again or removed, never loaded and
 never bundled into an FMU.
 
 Every test works on a cache of its own (``XDG_CACHE_HOME`` in a temporary folder), so the user's is never
@@ -20,7 +20,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from pneucosim.fmus import native
+from pneucosim.fmus.numerics import native
 
 ROOT = Path(__file__).resolve().parent.parent
 CC = os.environ.get("CC") or "cc"
@@ -150,7 +150,7 @@ def test_a_bad_cache_without_a_compiler_is_removed_and_said(mode, tmp_path):
 
 def _bundled(fmu: Path) -> dict[str, bytes]:
     with zipfile.ZipFile(fmu) as z:
-        prefix = f"/fmus/native/{native.platform_tag()}/"
+        prefix = f"/fmus/numerics/native/{native.platform_tag()}/"
         return {n.rsplit("/", 1)[1]: z.read(n) for n in z.namelist() if prefix in n and not n.endswith("/")}
 
 

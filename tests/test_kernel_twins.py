@@ -1,4 +1,4 @@
-"""The names that tie the Python specification to ``fmus/native/kernels.c`` stay true, both ways.
+"""The names that tie the Python specification to ``fmus/numerics/native/kernels.c`` stay true, both ways.
 
 A Python function that the kernels repeat names its C twin in its docstring (``C twin: ``pnc_...````): every
 C function so named is one that ``kernels.c`` defines and the built library exports, and every kernel the
@@ -13,10 +13,10 @@ import re
 from pathlib import Path
 
 import pytest
-from pneucosim.fmus import native
+from pneucosim.fmus.numerics import native
 
 ROOT = Path(__file__).resolve().parent.parent
-KERNELS_C = ROOT / "fmus" / "native" / "kernels.c"
+KERNELS_C = ROOT / "fmus" / "numerics" / "native" / "kernels.c"
 PACKAGE = sorted(
     p
     for d in ("api", "fmus", "controller", "orchestrator")

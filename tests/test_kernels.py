@@ -1,4 +1,4 @@
-"""The compiled kernels (fmus/native) against the Python modules they repeat: the same bits, every path.
+"""The compiled kernels (fmus/numerics/native) against the Python modules they repeat: the same bits, every path.
 
 Each test forces each path (``native.select`` in this process, ``PNEUCOSIM_KERNELS`` in a subprocess and in
 the FMUs it loads) and compares exactly: no tolerance, since the chattering loop would grow any difference.
@@ -19,7 +19,9 @@ import numpy as np
 import pytest
 from pneucosim import controller as ctl
 from pneucosim.controller import core
-from pneucosim.fmus import builder, native, plant, valve
+from pneucosim.fmus.models import plant, valve
+from pneucosim.fmus.numerics import native
+from pneucosim.fmus.wrappers import builder
 from pneucosim.orchestrator.engine import scenario
 from pneucosim.orchestrator.studies import metrics, reference
 
@@ -187,7 +189,7 @@ def test_reference_through_scipy_is_bit_identical_both_ways(both_paths):
 
 
 def test_the_native_integrator_carries_scipys_dop853_tableau():
-    from pneucosim.fmus.native import dop853_tableau as ours
+    from pneucosim.fmus.numerics.native import dop853_tableau as ours
     from scipy.integrate._ivp import dop853_coefficients as scipys
 
     for name in ("A", "B", "C", "E3", "E5", "D"):
@@ -284,7 +286,9 @@ def test_fmus_bundle_the_kernels_for_this_platform(fmu_dir):
         ("RoadProfile", True),  # its ISO 8608 sums (pnc_road_iso)
     ):
         names = zipfile.ZipFile(fmu_dir / f"{model}.fmu").namelist()
-        libs = [n for n in names if f"/fmus/native/{native.platform_tag()}/{native.library_name()}" in n]
+        libs = [
+            n for n in names if f"/fmus/numerics/native/{native.platform_tag()}/{native.library_name()}" in n
+        ]
         assert bool(libs) is expect, model
 
 
@@ -303,7 +307,7 @@ def test_a_build_without_a_c_compiler_says_so_and_strict_fails(tmp_path):
     import zipfile
 
     names = zipfile.ZipFile(tmp_path / "fmus" / "PneumaticQuarterCar.fmu").namelist()
-    assert not [n for n in names if "/fmus/native/" in n and n.endswith(native.SUFFIX)]
+    assert not [n for n in names if "/fmus/numerics/native/" in n and n.endswith(native.SUFFIX)]
     proc = subprocess.run(
         [sys.executable, "-m", "pneucosim.orchestrator.cli", "build", "--strict", "--out", str(tmp_path / "s")],
         capture_output=True, text=True, env=env, timeout=300,

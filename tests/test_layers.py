@@ -9,21 +9,14 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PURE = sorted(
-    [
-        p
-        for p in (ROOT / "fmus").glob("*.py")
-        if not p.name.endswith("_fmu.py")
-        and p.name
-        not in ("slavebase.py", "builder.py", "documentation.py", "layout.py", "native_build.py", "units.py")
-    ]
-    + list((ROOT / "controller").glob("*.py"))
-)
+#: the models floor, the controller included, and the numerics in Python: pure, nothing of FMI (the
+#: compiled kernels' loader, ``fmus/numerics/native``, compiles and caches a C library: nothing of FMI either)
+PURE = sorted(p for d in ("fmus/numerics", "fmus/models", "controller") for p in (ROOT / d).glob("*.py"))
 FMI_PACKAGES = {"pythonfmu", "fmpy", "libcosimpy", "ctypes"}
 
 
 def _qualified(path: Path) -> list[str]:
-    """The installed module name of a file of the package: ``fmus/plant.py`` -> ``pneucosim.fmus.plant``;
+    """The installed module name of a file of the package: ``fmus/models/plant.py`` -> ``pneucosim.fmus.models.plant``;
     ``api/`` is the package ``pneucosim`` itself (``api/results.py`` -> ``pneucosim.results``)."""
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
     parts = ["pneucosim", *(parts[1:] if parts[0] == "api" else parts)]
@@ -58,7 +51,7 @@ PACKAGE = sorted(p for d in ("api", "fmus", "controller", "orchestrator") for p 
 @pytest.mark.parametrize("path", PACKAGE, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_package_imports_itself_relatively(path):
     """Inside the package every import of its own modules is relative: an FMU ships them under a package
-    name of its own (``fmus/builder.py``), where ``pneucosim``, ``fmus`` or ``controller`` do not exist."""
+    name of its own (``fmus/wrappers/builder.py``), where ``pneucosim``, ``fmus`` or ``controller`` do not exist."""
     tree = ast.parse(path.read_text())
     absolute = [
         a.name
@@ -91,9 +84,14 @@ def test_pure_modules_know_nothing_of_fmi(path):
         "controller",
         "cmath",
         "functools",
-        "ctypes",  # the compiled kernels (fmus/native): a C library, not FMI
+        "ctypes",  # the compiled kernels (fmus/numerics/native): a C library, not FMI
     }
     assert _imports(path) <= allowed, _imports(path) - allowed
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "fmus" / "numerics").rglob("*.py")), ids=lambda p: p.name)
+def test_the_numerics_know_nothing_of_fmi(path):
+    assert not _imports(path) & (FMI_PACKAGES - {"ctypes"})
 
 
 @pytest.mark.parametrize(
@@ -104,7 +102,7 @@ def test_orchestrator_never_imports_pythonfmu(path):
 
 
 def test_fmu_scripts_and_classes_are_unique():
-    scripts = sorted((ROOT / "fmus").glob("*_fmu.py"))
+    scripts = sorted((ROOT / "fmus" / "wrappers").glob("*_fmu.py"))
     classes = []
     for s in scripts:
         tree = ast.parse(s.read_text())
@@ -112,41 +110,32 @@ def test_fmu_scripts_and_classes_are_unique():
     assert len(set(classes)) == len(classes) == len(scripts)
 
 
-# ---- floors: each module imports only its own floor and those below ------------------------------------
-#: numerics kernel -> models and controller -> FMU wrappers and builder -> engine (generic) -> studies -> API
-#: -> CLI
+# ---- floors: folders, each importing only its own floor and those below ------------------------------
+#: numerics -> models (the controller beside them) -> FMU wrappers and builders -> engine (generic) ->
+#: studies -> API -> CLI. A floor is a list of folders; a folder holds every module below it.
 FLOORS = {
-    "kernel": ["fmus/__init__.py", "fmus/validation.py", "fmus/integrators.py", "fmus/native/*.py"],
-    "models": ["fmus/plant.py", "fmus/valve.py", "fmus/road.py", "controller/*.py"],
-    "wrappers": [
-        "fmus/slavebase.py",
-        "fmus/*_fmu.py",
-        "fmus/builder.py",
-        "fmus/documentation.py",
-        "fmus/layout.py",  # the C layout of both kinds of FMU, from the models and the wrappers
-        "fmus/native_build.py",  # the native FMUs
-        "fmus/units.py",  # the units of the model descriptions
-    ],
-    "engine": ["orchestrator/__init__.py", "orchestrator/engine/*.py"],
-    "studies": ["orchestrator/studies/*.py"],
-    "api": ["api/*.py"],  # the package `pneucosim` itself: the Python API over the studies
-    "cli": [
-        "orchestrator/*.py"
-    ],  # what is left at the top of orchestrator/: cli.py and its commands, over the API
+    "numerics": ["fmus/numerics"],
+    "models": ["fmus/models", "controller"],
+    "wrappers": ["fmus/wrappers"],
+    "engine": ["orchestrator/engine"],
+    "studies": ["orchestrator/studies"],
+    "api": ["api"],  # the package `pneucosim` itself: the Python API over the studies
+    "cli": ["orchestrator/cli"],
 }
 ORDER = list(FLOORS)
+#: the packages that only hold floors: each is a docstring, importing nothing
+CONTAINERS = ("fmus/__init__.py", "orchestrator/__init__.py")
 
 
-def _floor_of() -> dict:
-    out = {}
-    for floor, patterns in FLOORS.items():
-        for pattern in patterns:
-            for p in ROOT.glob(pattern):
-                out.setdefault(p.relative_to(ROOT).as_posix(), floor)
-    return out
+def _modules(folder: str) -> list[str]:
+    return sorted(
+        p.relative_to(ROOT).as_posix() for p in (ROOT / folder).rglob("*.py") if "build" not in p.parts
+    )
 
 
-FLOOR_OF = _floor_of()
+#: module -> the floor folder that holds it
+FOLDER_OF = {m: folder for folders in FLOORS.values() for folder in folders for m in _modules(folder)}
+FLOOR_OF = {m: floor for floor, folders in FLOORS.items() for folder in folders for m in _modules(folder)}
 
 
 def _targets(path: Path) -> set[str]:
@@ -172,7 +161,70 @@ def _targets(path: Path) -> set[str]:
 def test_every_module_has_a_floor():
     files = {p.relative_to(ROOT).as_posix() for d in ("api", "fmus", "controller", "orchestrator")
              for p in (ROOT / d).rglob("*.py") if "build" not in p.relative_to(ROOT).parts}  # fmt: skip
-    assert files == set(FLOOR_OF), sorted(files ^ set(FLOOR_OF))
+    assert files == set(FLOOR_OF) | set(CONTAINERS), sorted(files ^ (set(FLOOR_OF) | set(CONTAINERS)))
+
+
+@pytest.mark.parametrize("module", CONTAINERS)
+def test_the_packages_above_the_floors_import_nothing(module):
+    tree = ast.parse((ROOT / module).read_text())
+    assert not [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))]
+
+
+def _cycles(graph: dict) -> list[list[str]]:
+    """The strongly connected components of more than one node, or of one node importing itself (Tarjan)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1 or v in graph.get(v, ()):
+                out.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_module_imports_itself_round_a_cycle():
+    """No module cycle, imports inside functions included: each module can be read after those it imports."""
+    graph = {m: _targets(ROOT / m) - {m} for m in FLOOR_OF}
+    assert not _cycles(graph), _cycles(graph)
+
+
+def test_no_folder_imports_itself_round_a_cycle():
+    """No cycle of floor folders (``controller/`` and ``fmus/models/`` share a floor: neither imports the
+    other's folder back)."""
+    graph = {}
+    for m, folder in FOLDER_OF.items():
+        graph.setdefault(folder, set()).update(
+            FOLDER_OF[t] for t in _targets(ROOT / m) if FOLDER_OF[t] != folder
+        )
+    assert not _cycles(graph), _cycles(graph)
+
+
+def test_the_layout_test_sees_the_imports_it_checks():
+    """The checks above are only as good as ``_targets``: it must resolve every form of import the package
+    uses (a module, a package, a name from a module, across floors)."""
+    assert "fmus/numerics/native/__init__.py" in _targets(ROOT / "fmus/models/plant.py")
+    assert "fmus/numerics/validation.py" in _targets(ROOT / "controller/params.py")
+    assert "controller/__init__.py" in _targets(ROOT / "fmus/wrappers/layout.py")
+    assert "api/workflows.py" in _targets(ROOT / "orchestrator/cli/commands.py")
 
 
 @pytest.mark.parametrize("module", sorted(FLOOR_OF))

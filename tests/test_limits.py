@@ -220,8 +220,8 @@ def test_compare_shows_the_limits_reached(tmp_path):
 def test_the_limits_take_the_schemas_values_without_validating_them_again(monkeypatch):
     """Loading a scenario validates the plant's and the valve's parameters once (the schema, through their
     dataclasses); the limits' defaults are read from those values, not from dataclasses made again."""
-    from pneucosim.fmus.plant import PlantParams
-    from pneucosim.fmus.valve import ValveParams
+    from pneucosim.fmus.models.plant import PlantParams
+    from pneucosim.fmus.models.valve import ValveParams
 
     made = []
     for cls in (PlantParams, ValveParams):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pneucosim import controller as ctl
 from pneucosim.controller import lqr
-from pneucosim.fmus import valve
+from pneucosim.fmus.models import valve
 
 
 def test_the_default_gains_are_the_design_procedures():
@@ -30,7 +30,7 @@ def test_the_design_stabilises_the_linearised_plant_with_its_integral():
 
 def test_the_linearisation_is_the_plants_slope_at_the_equilibrium():
     """Central differences of the plant's right-hand side (nominal mass, x5 from the pressure) at rest."""
-    from pneucosim.fmus import plant
+    from pneucosim.fmus.models import plant
 
     g, p = ctl.ControllerGains(variant="lqr"), plant.PlantParams(dm_s=0.0)
     A, B, _ = lqr.linearised(g)

@@ -14,7 +14,8 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
-from pneucosim.fmus import layout, native_build, plant
+from pneucosim.fmus.models import plant
+from pneucosim.fmus.wrappers import layout, native_build
 from pneucosim.orchestrator.cli import main
 
 from tests import same_bits
@@ -24,9 +25,9 @@ NATIVE_SSD = ROOT / "scenarios" / "paper-loop-native.ssd"
 
 
 def test_the_committed_layout_header_is_current():
-    """layout.h is generated from the dataclasses: regenerate it (python -m pneucosim.fmus.layout) after a
+    """layout.h is generated from the dataclasses: regenerate it (python -m pneucosim.fmus.wrappers.layout) after a
     change to a parameter or a variable."""
-    assert (ROOT / "fmus" / "native" / "layout.h").read_text() == layout.render()
+    assert (ROOT / "fmus" / "numerics" / "native" / "layout.h").read_text() == layout.render()
 
 
 def test_a_reordered_or_renamed_field_changes_the_struct():
@@ -50,7 +51,7 @@ def test_a_reordered_or_renamed_field_changes_the_struct():
 
 def test_the_kernels_pack_parameters_as_the_layout_says():
     from pneucosim import controller as ctl
-    from pneucosim.fmus import native
+    from pneucosim.fmus.numerics import native
 
     g = ctl.ControllerGains(variant="lqr", k1=7.0)
     comp = layout.COMPONENTS["gains"]
@@ -111,7 +112,7 @@ def test_both_kinds_give_every_real_a_unit_and_a_default_experiment(native_fmus,
 
 
 def test_units_come_from_the_descriptions():
-    from pneucosim.fmus import units
+    from pneucosim.fmus.wrappers import units
 
     assert units.unit_of("v", "body velocity [m/s]") == "m/s"
     assert units.unit_of("k", "ratio [-]") == "1"
@@ -495,7 +496,7 @@ def test_each_fmus_page_is_written_for_a_tool_user(native_fmus, fmu_dir):
     step and the direct feedthrough, the variables; no developer notes (docstrings, files of the checkout)."""
     import zipfile
 
-    from pneucosim.fmus import documentation
+    from pneucosim.fmus.wrappers import documentation
 
     for model in documentation.EQUATIONS:
         for kind, path in (("native", native_fmus[model]), ("pythonfmu", fmu_dir / f"{model}.fmu")):
@@ -520,10 +521,11 @@ def test_the_pythonfmu_fmus_bundle_win64_kernels_that_load_and_compute_under_win
     import json
     import subprocess
 
-    from pneucosim.fmus import native, road
+    from pneucosim.fmus.models import road
+    from pneucosim.fmus.numerics import native
 
     fmu = zipfile.ZipFile(fmu_dir / "RoadProfile.fmu")
-    names = [n for n in fmu.namelist() if f"/fmus/native/{native.WIN64_TAG}/" in n]
+    names = [n for n in fmu.namelist() if f"/fmus/numerics/native/{native.WIN64_TAG}/" in n]
     dll = next(n for n in names if n.endswith(".dll"))
     assert dll.endswith(native.library_name("win64")) and f"{dll}.json" in names
     data, record = fmu.read(dll), json.loads(fmu.read(f"{dll}.json"))

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from pneucosim.fmus import plant, valve
-from pneucosim.fmus.validation import ParameterError, StateError
+from pneucosim.fmus.models import plant, valve
+from pneucosim.fmus.numerics.validation import ParameterError, StateError
 
 H = 1e-3
 

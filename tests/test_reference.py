@@ -150,7 +150,7 @@ def test_the_reference_reads_its_parameters_with_no_fmu_built_or_read(tmp_path, 
     name FMUs that do not exist, nothing is built, and it gives the shipped scenario's numbers bit for bit;
     a bad value is refused by the component's dataclass, the one check on the way."""
     from pneucosim.controller.params import ControllerGains
-    from pneucosim.fmus import builder, native_build
+    from pneucosim.fmus.wrappers import builder, native_build
     from pneucosim.orchestrator.engine import archive
     from pneucosim.orchestrator.engine.errors import ScenarioError
     from pneucosim.orchestrator.studies import cosim

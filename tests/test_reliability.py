@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.util import read_csv
-from pneucosim.fmus.builder import build_script
+from pneucosim.fmus.wrappers.builder import build_script
 from pneucosim.orchestrator.cli import main
 from pneucosim.orchestrator.engine import scenario
 from pneucosim.orchestrator.engine.errors import FmuRefused

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pneucosim.fmus.integrators import substeps
+from pneucosim.fmus.numerics.integrators import substeps
 from pneucosim.orchestrator.engine import scenario
-from pneucosim.orchestrator.studies import compare, cosim, metrics, reference, report
+from pneucosim.orchestrator.studies import compare, cosim, metrics, models, reference, report
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "scenarios" / "paper-sine.toml"
@@ -117,7 +117,7 @@ def test_run_report_puts_the_passive_baseline_units_and_fractions_beside_the_run
     assert metrics.REDUCTION_RULE in text
     assert "| metric | key in metrics.json | unit | this run | passive (monolithic reference) |" in text
     assert 'controller variant "passive", solved by the monolithic reference' in text
-    passive = metrics.compute(reference.simulate(compare.variant_scenario(sc, "passive")).signals)
+    passive = metrics.compute(reference.simulate(models.variant_scenario(sc, "passive")).signals)
     label, _, unit, ours, theirs, red = _cells(text, "rms_acceleration")
     assert (label, unit) == ("RMS body acceleration", "m/s²")
     assert ours == f"{m['rms_acceleration']:.4g}" and theirs == f"{passive['rms_acceleration']:.4g}"
@@ -135,7 +135,7 @@ def test_run_report_puts_the_passive_baseline_units_and_fractions_beside_the_run
 
 @pytest.mark.integration
 def test_a_passive_run_has_no_baseline_beside_it(tmp_path):
-    sc = compare.variant_scenario(scenario.load(PAPER).with_changes(stop_time=1.0), "passive")
+    sc = models.variant_scenario(scenario.load(PAPER).with_changes(stop_time=1.0), "passive")
     result = reference.simulate(sc)
     text = report.run_report(result, metrics.compute(result.signals), tmp_path).read_text()
     assert "This run is the passive car" in text and "passive (monolithic reference)" not in text

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from pneucosim.fmus import road
-from pneucosim.fmus.validation import ParameterError
+from pneucosim.fmus.models import road
+from pneucosim.fmus.numerics.validation import ParameterError
 from scipy.signal import welch
 
 

@@ -1,4 +1,4 @@
-"""``fmus/native/road_iso.c`` gives, bit for bit, the ISO 8608 coefficients ``Road.__init__`` draws with numpy.
+"""``fmus/numerics/native/road_iso.c`` gives, bit for bit, the ISO 8608 coefficients ``Road.__init__`` draws with numpy.
 
 The C file mirrors numpy's SeedSequence, PCG64 and ``Generator.uniform`` and road.py's scalar arithmetic; it
 is compiled here with ``cc`` and the flags it is meant for, and its packed array compared byte for byte with
@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pneucosim.fmus import road
+from pneucosim.fmus.models import road
 
-SOURCE = Path(__file__).resolve().parents[1] / "fmus" / "native" / "road_iso.c"
+SOURCE = Path(__file__).resolve().parents[1] / "fmus" / "numerics" / "native" / "road_iso.c"
 CFLAGS = ["-O2", "-std=c99", "-ffp-contract=off", "-fno-fast-math"]
 
 EDGE_SEEDS = [0, 1, 8608, 2**32 - 1, 2**32, 2**63 - 1]

@@ -277,7 +277,7 @@ def test_an_fmu_with_a_damaged_entry_is_refused_by_check_and_run(tmp_path, capsy
     import shutil
     import zipfile
 
-    from pneucosim.fmus import builder
+    from pneucosim.fmus.wrappers import builder
 
     fmus, _ = builder.ensure_built()
     build = tmp_path / "build"

@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-from pneucosim.fmus import road
+from pneucosim.fmus.models import road
 
 from tests import same_bits
 
@@ -67,7 +67,7 @@ def _digests(env: dict, out: Path, only: str = "all") -> dict:
 
 _PROBE = """
 import numpy as np, sys
-from pneucosim.fmus import road
+from pneucosim.fmus.models import road
 r = road.Road(road.RoadParams(kind="iso8608", iso_class="D", seed=3))
 rng = np.random.default_rng(0)
 a, b = rng.uniform(-1, 1, 2000), rng.uniform(-50, 50, 2000)

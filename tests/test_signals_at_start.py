@@ -3,7 +3,7 @@ line, never a traceback (#26).
 
 ``pneucosim`` is a sh launcher (orchestrator/bin/pneucosim) that execs the console script ``pneucosim-cli``
 with SIGHUP, SIGINT and SIGTERM blocked; the package's first line (``api/__init__.py``) installs its handler and
-unblocks them, and the command holds them from ``orchestrator/cli.py`` on. A signal of the interpreter's own
+unblocks them, and the command holds them from ``orchestrator/cli/main.py`` on. A signal of the interpreter's own
 start-up (``site`` and the script's first import statement) therefore waits for pneucosim's handler. Before
 the launcher execs, the shell dies of the signal (the shell's 130, ``-2`` here), printing nothing. The test
 draws its moments over the whole command, start-up included. Where ``env`` cannot block signals (coreutils

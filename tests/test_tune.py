@@ -182,7 +182,7 @@ def test_a_tuning_stopped_by_a_signal_resumes_to_the_same_result(tmp_path):
 @pytest.mark.parametrize("mode", ["native", "python"])
 def test_the_reference_stops_at_its_step_limit_the_same_every_time(mode):
     """A limit of work, not of time: the same run stops at the same place on every machine."""
-    from pneucosim.fmus import native
+    from pneucosim.fmus.numerics import native
     from pneucosim.orchestrator.engine import scenario
     from pneucosim.orchestrator.studies import reference
 

@@ -6,8 +6,8 @@ import math
 
 import pytest
 from numpy.testing import assert_allclose
-from pneucosim.fmus import valve
-from pneucosim.fmus.validation import ParameterError
+from pneucosim.fmus.models import valve
+from pneucosim.fmus.numerics.validation import ParameterError
 
 P = valve.ValveParams()
 

@@ -153,7 +153,7 @@ def start(name: str = "paper-sine", root: Path = ROOT) -> dict:
     [m²/s³]) and ``cost`` (``sqrt(integral / T)``, T the scenario's stop time) [m/s²]."""
     from scipy.integrate import solve_ivp
 
-    from ...fmus import plant, valve
+    from ...fmus.models import plant, valve
     from . import closed_loop
 
     sc = _scenario(name, root)

@@ -9,7 +9,8 @@ import numpy as np
 
 from ... import controller as ctl
 from ...controller import core
-from ...fmus import native, plant, road, valve
+from ...fmus.models import plant, road, valve
+from ...fmus.numerics import native
 from ..engine.errors import ScenarioError
 from ..engine.runfolder import STOP, checkpoint
 from ..engine.scenario import Scenario
@@ -47,7 +48,7 @@ class ClosedLoop:
         self.calls = 0
         #: ``stop()`` returning True ends a solve early (``simulate(stop=...)``)
         self.stop = None
-        #: the compiled right-hand side (fmus/native, the same bits), or None for the Python one
+        #: the compiled right-hand side (fmus/numerics/native, the same bits), or None for the Python one
         self._native = None
         k = core.kernel(g)
         if k is not None:
@@ -91,7 +92,7 @@ class ClosedLoop:
         ends it early (polled every 64 steps), with an error that says so. ``out``: the array the states are
         written into (``len(t_eval)`` rows, C order; default a new one); ``release()`` is called every
         ``RELEASE_POLLS`` polls (what a file-backed ``out`` uses to let written pages go)."""
-        from ...fmus.native import dop853_tableau as dop
+        from ...fmus.numerics.native import dop853_tableau as dop
 
         _, code, parr, varr, garr = self._native
         lib = native.library()

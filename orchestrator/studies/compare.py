@@ -14,6 +14,7 @@ from pathlib import Path
 from ..engine.runfolder import checkpoint
 from ..engine.scenario import Scenario
 from . import cosim, limits, metrics, report
+from .models import variant_scenario
 
 #: the paper's five (its claims are about these)
 PAPER_VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
@@ -51,12 +52,6 @@ def title(key: str) -> str:
     """A column's title: the metric's short label and its unit."""
     d = metrics.METRICS[key]
     return f"{d.short} [{d.unit}]"
-
-
-def variant_scenario(sc: Scenario, variant: str, controller: str = "controller") -> Scenario:
-    params = {k: dict(v) for k, v in sc.parameters.items()}
-    params.setdefault(controller, {})["variant"] = variant
-    return sc.with_changes(parameters=params, name=f"{sc.name}-{variant}")
 
 
 def _metrics(run) -> dict:

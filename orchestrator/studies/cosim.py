@@ -25,13 +25,13 @@ from . import models, regress_section
 from .counter_events import CounterEvents
 
 #: what a pneucosim FMU logs when it initialises: ``<instance>: kernels native (lib...)`` (pythonfmu, see
-#: fmus/slavebase.py) or ``<instance>: native FMU (C kernels, no Python)`` (fmus/native/fmu.c)
+#: fmus/wrappers/slavebase.py) or ``<instance>: native FMU (C kernels, no Python)`` (fmus/wrappers/fmu.c)
 KERNEL_LINE = re.compile(r": kernels (.+)$|: native FMU \((.+)\)$")
 
 
 def prepare_fmus(system: SystemDescription) -> list:
     """Build pneucosim's own FMUs, pythonfmu or native, if the system uses them and they are missing or stale."""
-    from ...fmus import builder, native_build
+    from ...fmus.wrappers import builder, native_build
 
     folders = {c.source.parent for c in system.components}
     if native_build.DEFAULT_OUT.resolve() in folders:
@@ -65,7 +65,7 @@ class PneucosimDomain(domain.Domain):
         return _limits.events(signals, limits)
 
     def system_hint(self):
-        from ...fmus import builder
+        from ...fmus.wrappers import builder
 
         shipped = builder.DEFAULT_OUT.parent.parent / "scenarios" / "paper-loop.ssd"
         return f' (the shipped one: system = "{shipped}")' if shipped.is_file() else ""
@@ -85,7 +85,7 @@ class PneucosimDomain(domain.Domain):
     def versions(self):
         import scipy
 
-        from ...fmus import native
+        from ...fmus.numerics import native
 
         # this process's model kernels (the reference, in-process runs); each FMU loads those it bundles
         out = {"scipy": scipy.__version__, "kernels": native.describe()}

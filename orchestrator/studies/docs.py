@@ -56,7 +56,7 @@ def update(page: Path, fmu_dir: Path) -> bool:
 
 
 if __name__ == "__main__":
-    from ...fmus import builder
+    from ...fmus.wrappers import builder
 
     fmus, _ = builder.ensure_built()
     print(

@@ -4,7 +4,7 @@ single FMU (Simulink, fmusim, a HIL rig).
 The FMU is an fmu-manipulation-toolbox container (C): it embeds the system's FMUs, steps them at the scenario's
 step (Jacobi, or Gauss-Seidel in the system's order), passes the connections with zero-order hold and exposes
 the scenario's recorded variables as its outputs. pneucosim's own FMUs are embedded as their native C builds
-(``fmus/native_build.py``), so the container needs no Python; any other FMU is embedded as it is. The
+(``fmus/wrappers/native_build.py``), so the container needs no Python; any other FMU is embedded as it is. The
 scenario's effective parameters become the embedded FMUs' start values.
 
 Beside ``pneucosim run`` with ``[master] extrapolation = "zoh"`` and ``time = "products"`` (the container passes
@@ -31,7 +31,7 @@ class ExportError(RuntimeError):
 
 def native_sources(system, mds: dict) -> dict[str, Path]:
     """Component name -> the FMU to embed: the native build of pneucosim's own FMUs, any other as it is."""
-    from ...fmus import builder, layout, native_build
+    from ...fmus.wrappers import builder, layout, native_build
 
     ours = builder.DEFAULT_OUT.resolve()
     native = None

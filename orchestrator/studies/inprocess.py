@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from ... import controller as ctl
-from ...fmus import plant, valve
+from ...fmus.models import plant, valve
 from ..engine.scenario import Scenario
 from .closed_loop import build
 

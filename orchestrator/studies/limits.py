@@ -105,8 +105,8 @@ def settings(user: dict, models: dict, params: dict) -> tuple[dict, list[str]]:
     the system has no PneumaticQuarterCar) from the scenario's ``[limits]`` over the defaults of the
     effective ``z_M``, ``P_atm`` and the valve's ``P_s``. ``models``: instance -> model name; ``params``:
     instance -> effective parameters, as the schema typed them (it validates them: not again here)."""
-    from ...fmus.plant import PlantParams
-    from ...fmus.valve import ValveParams
+    from ...fmus.models.plant import PlantParams
+    from ...fmus.models.valve import ValveParams
 
     found = problems(user)
     plants = [i for i, m in models.items() if m == PLANT_MODEL]

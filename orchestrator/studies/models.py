@@ -9,10 +9,10 @@ from __future__ import annotations
 import dataclasses
 
 from ...controller.params import ControllerGains
-from ...fmus.plant import PlantParams
-from ...fmus.road import RoadParams
-from ...fmus.validation import ParameterError
-from ...fmus.valve import ValveParams
+from ...fmus.models.plant import PlantParams
+from ...fmus.models.road import RoadParams
+from ...fmus.models.valve import ValveParams
+from ...fmus.numerics.validation import ParameterError
 from ..engine import domain
 from ..engine.errors import ScenarioError
 from ..engine.system import read_system
@@ -145,3 +145,10 @@ def default_record(system) -> tuple[str, ...]:
     """What a scenario of pneucosim's models that names no ``output.variables`` records (``RECORD`` per
     component, in the system's order: the default ``cosim.load`` reads from the FMUs)."""
     return tuple(f"{c.name}.{name}" for c in system.components for name in RECORD.get(model_of(c), ()))
+
+
+def variant_scenario(sc, variant: str, controller: str = "controller"):
+    """``sc`` with the controller component ``controller`` switched to ``variant`` (its name says which)."""
+    params = {k: dict(v) for k, v in sc.parameters.items()}
+    params.setdefault(controller, {})["variant"] = variant
+    return sc.with_changes(parameters=params, name=f"{sc.name}-{variant}")

@@ -1,6 +1,6 @@
 """The monolithic reference: road, plant, valve and controller as one ODE, integrated by ``solve_ivp``.
 
-It calls the same pure functions the FMUs call (``fmus.plant.rhs``, ``fmus.valve``, ``fmus.road.Road``,
+It calls the same pure functions the FMUs call (``fmus.models.plant.rhs``, ``fmus.models.valve``, ``fmus.models.road.Road``,
 ``controller.core.continuous``): one source of truth for every equation. Unlike the co-simulation, nothing
 is held over a step: the valve sees the controller's command and the controller sees the measurement
 continuously. Output has the co-simulation's names and format (``results.csv``, the same metrics), and its
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...fmus import road  # noqa: F401 (reference.road: the road parameters, for callers)
+from ...fmus.models import road  # noqa: F401 (reference.road: the road parameters, for callers)
 from ..engine.cosimulation import strict_failure
 from ..engine.runfolder import write_json
 from ..engine.scenario import Scenario

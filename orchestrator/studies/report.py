@@ -157,7 +157,7 @@ def count_totals(result, loop=None, span_=None) -> dict:
     ``ppf_violations_sampled`` counts recorded samples. ``loop``: ``closed_loop(result.scenario)``, if built;
     ``span_``: ``span(result.signals)``, if known.
     """
-    from ...fmus.integrators import substeps
+    from ...fmus.numerics.integrators import substeps
     from .limits import COUNT_KEYS
 
     n, first, last = span_ if span_ is not None else span(result.signals)
@@ -185,7 +185,8 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
     solved by the monolithic reference, a fraction of a co-simulation's cost, and a sentence that says where
     the numbers come from; ``(None, why)`` where there is none (the run is the passive car, or the reference
     does not know the system). The metrics carry ``end_time`` and ``count_totals`` for the table."""
-    from . import compare, reference
+    from . import reference
+    from .models import variant_scenario
 
     if loop is None:
         return None, "No passive baseline: the monolithic reference does not know this system."
@@ -198,7 +199,7 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
     # a signal during the baseline ends the baseline, not the report: the command exits 128 + n after it;
     # its outputs stream into the metrics, a block of rows at a time (none kept: flat in the run's length)
     stream = _metrics.Stream(limits=result.metadata.get("limits"))
-    run = reference.simulate(compare.variant_scenario(result.scenario, "passive", loop.roles["controller"]),
+    run = reference.simulate(variant_scenario(result.scenario, "passive", loop.roles["controller"]),
                              stop=STOP, keep=False, observe=stream.feed)  # fmt: skip
     if STOP.requested:
         return None, "No passive baseline: a signal stopped it."

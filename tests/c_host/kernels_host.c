@@ -5,7 +5,7 @@
  *     kernels_host LIBRARY COEFFICIENTS T0 DT N SYMBOL...
  *
  * prints "missing NAME" for each symbol it lacks, then N lines "t z_r zdot_r" (%.17g). COEFFICIENTS holds
- * the doubles pnc_road_iso takes (fmus/road.py, iso_packed), raw, in the machine's byte order. */
+ * the doubles pnc_road_iso takes (fmus/models/road.py, iso_packed), raw, in the machine's byte order. */
 #include <stdio.h>
 #include <stdlib.h>
 #ifdef _WIN32

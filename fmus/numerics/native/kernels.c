@@ -1,13 +1,13 @@
 /* pneucosim's model kernels in C: the same arithmetic as the Python modules, operation for operation.
  *
- * The Python modules (fmus/plant.py, fmus/valve.py, the controller package, fmus/integrators.py) are the
+ * The Python modules (fmus/models/plant.py, fmus/models/valve.py, the controller package, fmus/numerics/integrators.py) are the
  * specification; every function here names the one it mirrors. To give the same bits, every expression
  * keeps the Python one's order of operations and its parenthesisation, and the library is compiled with
  * -ffp-contract=off (no fused multiply-add) and without -ffast-math (no reassociation). exp, log, sin, erf
  * and sqrt are the C library's, which CPython's math module calls too.
  *
  * Parameters arrive as flat arrays of doubles in the order of the Python dataclass fields: the structs are
- * generated from the dataclasses into layout.h (fmus/layout.py), and the loader in __init__.py checks the
+ * generated from the dataclasses into layout.h (fmus/wrappers/layout.py), and the loader in __init__.py checks the
  * sizes against pnc_*_size(). Every function returns 0 on success; a nonzero code
  * asks the caller to redo the step in Python, which raises the exception with its full message.
  */
@@ -29,7 +29,7 @@ int pnc_valve_size(void) { return (int)(sizeof(Valve) / sizeof(double)); }
 enum { NEWTON = 12 }; /* controller/lqr.py NEWTON */
 enum { N_PROPOSED = 51, N_CFC = 7, N_LQR = 1, MAX_STATES = 51 };
 
-/* ---- fmus/integrators.py ------------------------------------------------------------------------- */
+/* ---- fmus/numerics/integrators.py ------------------------------------------------------------------------- */
 
 /* -1 where the count is not a number or beyond what a step can take: the caller hands the step to Python */
 static int substeps(double dt, double max_step)
@@ -446,7 +446,7 @@ int pnc_controller_flags(int variant, const double *gp, const double *x, const d
     return 0;
 }
 
-/* ---- fmus/plant.py -------------------------------------------------------------------------------- */
+/* ---- fmus/models/plant.py -------------------------------------------------------------------------------- */
 
 /* plant.rhs; returns 1 where the Python one raises (bellow collapsed) */
 static int plant_rhs(double t, const double *x, const double *u, const Plant *p, double *d)
@@ -508,7 +508,7 @@ int pnc_plant_advance(const double *pp, double t, double *x, double dt, const do
     return plant_advance((const Plant *)pp, t, x, dt, u, NULL, NULL) != 0;
 }
 
-/* ---- fmus/valve.py -------------------------------------------------------------------------------- */
+/* ---- fmus/models/valve.py -------------------------------------------------------------------------------- */
 
 /* valve.dead_zone, eq. (6) */
 static double dead_zone(double u, const Valve *p)
@@ -581,7 +581,7 @@ int pnc_loop_rhs(int variant, const double *pp, const double *vp, const double *
 enum { RK_STAGES = 12, RK_EXTENDED = 16, RK_POWER = 7, MAX_X = 64 };
 enum { ROAD_FLAT = 0, ROAD_SINE = 1, ROAD_BUMP = 2, ROAD_CALLBACK = 3, ROAD_ISO = 4 };
 
-/* fmus/road.py _iso_sum, with cos and with sin: an ISO 8608 road at t from its packed coefficients
+/* fmus/models/road.py _iso_sum, with cos and with sin: an ISO 8608 road at t from its packed coefficients
  * [n, offset, amp[n], amp*omega[n], omega[n], phase[n]]. Each sum runs in index order, one term at a
  * time, as the Python loops do: no reduction whose order a compiler or a CPU could choose. The two sums
  * are separate loops so that cos and sin are the C library's cos and sin, as Python's math module calls. */
@@ -616,7 +616,7 @@ typedef struct {
     int failed;
 } LoopCtx;
 
-/* fmus/road.py Road.__call__: the analytic profiles, and ISO 8608 roads from their packed coefficients */
+/* fmus/models/road.py Road.__call__: the analytic profiles, and ISO 8608 roads from their packed coefficients */
 static void road_at(const LoopCtx *c, double t, double *z)
 {
     const double *r = c->road;

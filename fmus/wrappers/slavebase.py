@@ -23,12 +23,12 @@ import dataclasses
 import json
 import math
 
+from ..numerics.validation import FAULT_CODES, InputError, ParameterError, StateError
 from . import units
-from .validation import FAULT_CODES, InputError, ParameterError, StateError
 
 try:  # inside an FMU: the pythonfmu runtime bundled with this very FMU, under its package (see builder.py)
-    from .. import _pythonfmu as _runtime
-    from .._pythonfmu.enums import Fmi2Status
+    from ... import _pythonfmu as _runtime
+    from ..._pythonfmu.enums import Fmi2Status
 except ImportError:  # read from an installed pneucosim, outside any FMU
     import pythonfmu as _runtime
     from pythonfmu.enums import Fmi2Status
@@ -66,7 +66,7 @@ class PneucosimSlave(Fmi2Slave):
     #: output name -> the inputs it depends on directly (written as ModelStructure dependencies, so that a
     #: master can tell algebraic loops from feedback through states); unlisted outputs depend on no input
     FEEDTHROUGH: dict = {}
-    #: the compiled kernels' module (``fmus/native``) where the FMU bundles them, else None
+    #: the compiled kernels' module (``fmus/numerics/native``) where the FMU bundles them, else None
     KERNELS = None
     #: ``(start, stop, step)`` [s] of modelDescription's DefaultExperiment: the paper's 10 s at the
     #: communication step the shipped scenarios use (the FMUs sub-step inside it)

@@ -1,6 +1,6 @@
-"""FMU ``ProportionalValve``: dead zone (6), erf saturation (2), flow factor and spool lag (``fmus/valve.py``)."""
+"""FMU ``ProportionalValve``: dead zone (6), erf saturation (2), flow factor and spool lag (``fmus/models/valve.py``)."""
 
-from . import valve
+from ..models import valve
 from .slavebase import PneucosimSlave
 
 

@@ -5,7 +5,7 @@
 - ``modelDescription.xml``: the pythonfmu FMU's variables (names, value references, causalities, start
   values, descriptions, dependencies), written by the same class, with a ``<SourceFiles>`` entry;
 - ``sources/``: ``fmu.c`` (the FMI layer), ``kernels.c`` and ``road_iso.c`` (the equations), ``layout.h``
-  (generated from the Python classes, ``fmus/layout.py``) and ``model.h`` (which of the four, and the GUID),
+  (generated from the Python classes, ``fmus/wrappers/layout.py``) and ``model.h`` (which of the four, and the GUID),
   so that any platform can compile it (fmpy does: ``fmpy.build.build_platform_binary``);
 - ``binaries/linux64/<model>.so``, compiled here with the host's C compiler (``$CC``, else ``cc``), and
   ``binaries/win64/<model>.dll`` where ``x86_64-w64-mingw32-gcc`` is found.
@@ -28,12 +28,17 @@ from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import SubElement, tostring
 
-from . import documentation, layout, native
+from ..numerics import native
+from . import documentation, layout
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_OUT = HERE / "build" / "native"
-#: the files of ``sources/``, from fmus/native/ (``model.h`` is written per FMU)
-SOURCES = ("fmu.c", "kernels.c", "road_iso.c", "layout.h")
+DEFAULT_OUT = HERE.parent / "build" / "native"
+#: the files of ``sources/``: the FMI entry points (``fmu.c``, beside this module) and the model kernels they
+#: include (``fmus/numerics/native/``); ``model.h`` is written per FMU
+SOURCES = {
+    "fmu.c": HERE / "fmu.c",
+    **{name: native.HERE / name for name in ("kernels.c", "road_iso.c", "layout.h")},
+}
 CFLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fno-fast-math", "-fvisibility=hidden", "-shared")
 MINGW = "x86_64-w64-mingw32-gcc"
 #: a fixed timestamp for every archive member, so that the same sources give the same FMU bytes
@@ -52,10 +57,10 @@ def _fmi_headers() -> Path:
 
 
 def _sources(model: str, guid: str, *, null: bool = False) -> dict[str, bytes]:
-    files = {name: (HERE / "native" / name).read_bytes() for name in SOURCES}
+    files = {name: path.read_bytes() for name, path in SOURCES.items()}
     null_line = "#define PNC_NULL 1 /* steps and outputs compute nothing: an FMI floor for benchmarks */\n"
     files["model.h"] = (
-        f"/* which of pneucosim's native FMUs these sources build (written by fmus/native_build.py) */\n"
+        f"/* which of pneucosim's native FMUs these sources build (written by fmus/wrappers/native_build.py) */\n"
         f'#define PNC_MODEL_{model} 1\n#define PNC_GUID "{guid}"\n' + (null_line if null else "")
     ).encode()
     return files
@@ -64,8 +69,8 @@ def _sources(model: str, guid: str, *, null: bool = False) -> dict[str, bytes]:
 def _guid(model: str) -> str:
     """A GUID from the model and its sources: the same sources give the same FMU."""
     h = hashlib.sha256(model.encode())
-    for name in SOURCES:
-        h.update((HERE / "native" / name).read_bytes())
+    for path in SOURCES.values():
+        h.update(path.read_bytes())
     h.update(layout.render().encode())
     return str(uuid.UUID(h.hexdigest()[:32]))
 
@@ -162,8 +167,8 @@ def build(out_dir: Path | None = None, *, win64: bool | None = None) -> list[tup
 
 def _digest() -> str:
     h = hashlib.sha256(layout.render().encode())
-    for name in SOURCES:
-        h.update((HERE / "native" / name).read_bytes())
+    for path in SOURCES.values():
+        h.update(path.read_bytes())
     h.update(" ".join(CFLAGS).encode() + native.platform_tag().encode())
     return h.hexdigest()
 

@@ -3,8 +3,8 @@
  *
  * One source for the four FMUs: model.h, written by `pneucosim build --native` into each FMU's sources/,
  * defines PNC_MODEL_<name> and PNC_GUID. The variables, their value references, start values and rules come
- * from layout.h, generated from the Python classes (fmus/layout.py), so the variables are the pythonfmu
- * FMUs' variables. Each step mirrors what fmus/slavebase.py and the fmus/..._fmu.py wrappers do:
+ * from layout.h, generated from the Python classes (fmus/wrappers/layout.py), so the variables are the pythonfmu
+ * FMUs' variables. Each step mirrors what fmus/wrappers/slavebase.py and the fmus/..._fmu.py wrappers do:
  *
  * - parameters are validated at fmi2ExitInitializationMode and every problem is logged under the category
  *   "invalid_parameter"; a physical fault is logged under its code (bellow_collapse, ...), as the Python
@@ -83,7 +83,7 @@ typedef struct {
     double *road; /* the ISO 8608 coefficients (road_iso.c), derived from the parameters */
 } Instance;
 
-/* ---- logging and the messages of fmus/validation.py ------------------------------------------------ */
+/* ---- logging and the messages of fmus/numerics/validation.py ------------------------------------------------ */
 
 static void logf_(Instance *c, fmi2Status status, const char *category, const char *fmt, ...)
 {

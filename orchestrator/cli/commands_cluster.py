@@ -6,14 +6,14 @@ import os
 import sys
 from pathlib import Path
 
+from ..engine.errors import EXIT_FAILED, ScenarioError
+from ..engine.runfolder import RunFolder
+from ..studies.tasks import SchedulerLost, check_scheduler_answers, scenario_payload
 from .commands import Progress, default_out
-from .engine.errors import EXIT_FAILED, ScenarioError
-from .engine.runfolder import RunFolder
-from .studies.tasks import SchedulerLost, check_scheduler_answers, scenario_payload
 
 
 def cmd_sweep(args) -> int:
-    from .studies import sweep as sw
+    from ..studies import sweep as sw
 
     sweep = sw.load(args.sweep)
     if args.workers is not None and args.workers < 1:
@@ -61,7 +61,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_tune(args) -> int:
-    from .studies import tune, tune_search
+    from ..studies import tune, tune_search
 
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
@@ -127,7 +127,7 @@ def cmd_tune(args) -> int:
 
 
 def _names_a_base(path) -> bool:
-    from .studies.sweep_file import is_sweep_file
+    from ..studies.sweep_file import is_sweep_file
 
     return is_sweep_file(path)
 

@@ -1,6 +1,7 @@
-"""FMU ``RoadProfile``: sine, cosine bump or ISO 8608 random road (``fmus/road.py``)."""
+"""FMU ``RoadProfile``: sine, cosine bump or ISO 8608 random road (``fmus/models/road.py``)."""
 
-from . import native, road
+from ..models import road
+from ..numerics import native
 from .slavebase import PneucosimSlave
 
 

@@ -13,9 +13,9 @@ import os
 import signal
 import sys
 
-from .. import _SIGNALS, _leave_at_once  # the console script's signal handling from its first line
+from ... import _SIGNALS, _leave_at_once  # the console script's signal handling from its first line
 
-#: exit statuses (``engine/errors.py`` names them too; repeated here so that this module imports nothing)
+#: exit statuses (``orchestrator/engine/errors.py`` names them too; repeated here so that this module imports nothing)
 EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED = 2, 1, 130
 
 
@@ -212,11 +212,11 @@ def _version() -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
-    from ..fmus import native
-    from ..fmus.builder import BuildFailed
-    from ..fmus.validation import ParameterError
-    from .engine.errors import CosimError, FmuRefused, ScenarioError
-    from .engine.runfolder import STOP, Interrupted, checkpoint
+    from ...fmus.numerics import native
+    from ...fmus.numerics.validation import ParameterError
+    from ...fmus.wrappers.builder import BuildFailed
+    from ..engine.errors import CosimError, FmuRefused, ScenarioError
+    from ..engine.runfolder import STOP, Interrupted, checkpoint
 
     try:
         native.mode()  # a PNEUCOSIM_KERNELS the kernels do not know is refused before any work
@@ -255,7 +255,7 @@ def entry() -> None:
     """
     for s in _SIGNALS:  # (already so if the console script imported this module)
         signal.signal(s, _leave_at_once)
-    from .engine.runfolder import STOP
+    from ..engine.runfolder import STOP
 
     with STOP:  # held from here to the exit, so that no signal finds the default handler back
         try:
@@ -274,7 +274,3 @@ def entry() -> None:
         sys.stderr.flush()
         os._exit(code)
     sys.exit(code)
-
-
-if __name__ == "__main__":
-    entry()

@@ -55,7 +55,7 @@ def unit_of(name: str, description: str) -> str:
         raise UnitError(f"{name}: its description {description!r} ends with no [unit]")
     unit = "1" if found.group(1) == "-" else found.group(1)
     if unit not in UNITS:
-        raise UnitError(f"{name}: unit [{unit}] is not in fmus/units.py UNITS")
+        raise UnitError(f"{name}: unit [{unit}] is not in fmus/wrappers/units.py UNITS")
     return unit
 
 

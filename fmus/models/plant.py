@@ -18,9 +18,9 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from . import native
-from .integrators import rk4, substeps
-from .validation import ParameterError, StateError, check_fields, param, require
+from ..numerics import native
+from ..numerics.integrators import rk4, substeps
+from ..numerics.validation import ParameterError, StateError, check_fields, param, require
 
 #: state names, in order
 STATES = ("z_s", "zdot_s", "z_u", "zdot_u", "P")
@@ -63,7 +63,7 @@ class PlantParams:
     P_init: float = param(1.0e5, 'initial absolute pressure when pressure_init = "absolute" [Pa]')
     max_internal_step: float = param(2.5e-4, "largest RK4 sub-step inside one communication step [s]")
 
-    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/layout.py)
+    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/wrappers/layout.py)
     RULES: ClassVar[dict] = {
         "m_s0": ("pos",),
         "dm_s": ("nonneg",),
@@ -207,7 +207,7 @@ class PythonPlant:
         """``integrators.rk4`` of ``rhs`` over ``dt`` [s] in sub-steps of at most ``p.max_internal_step``,
         then ``check_state``.
 
-        C twin: ``pnc_plant_advance`` (fmus/native/kernels.c).
+        C twin: ``pnc_plant_advance`` (fmus/numerics/native/kernels.c).
         """
         x_new = rk4(rhs, t, x, dt, substeps(dt, p.max_internal_step), u, p)
         check_state(t + dt, x_new, p)
@@ -233,6 +233,6 @@ class NativePlant:
 def advance(t: float, x, dt: float, u, p: PlantParams) -> list[float]:
     """Advance the plant over one communication step with inputs held; checks the state afterwards.
 
-    On the backend chosen once for the process (``fmus.native.backend``): ``NativePlant`` where the kernels
+    On the backend chosen once for the process (``fmus.numerics.native.backend``): ``NativePlant`` where the kernels
     load, else ``PythonPlant``; the same bits either way."""
     return native.backend(PythonPlant, NativePlant).advance(t, x, dt, u, p)

@@ -6,7 +6,7 @@ class's displacement PSD ``G_d(n) = G_d(n0) * (n/n0)**-2`` (n0 = 0.1 cycle/m), a
 seeded generator, so a seed gives the same road on every machine. The profile starts at ``z_r(0) = 0``.
 
 Same bits on every CPU: the harmonics are evaluated one by one with the C library's ``cos`` and ``sin``
-and summed in index order (``_iso_sum`` here, ``pnc_road_iso`` in ``fmus/native/kernels.c``), never with a
+and summed in index order (``_iso_sum`` here, ``pnc_road_iso`` in ``fmus/numerics/native/kernels.c``), never with a
 numpy dot product or array ufunc: those go through OpenBLAS kernels and SIMD variants that numpy picks by
 CPU at run time, and round differently on another machine.
 """
@@ -19,8 +19,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from . import native
-from .validation import ParameterError, check_fields, param, require
+from ..numerics import native
+from ..numerics.validation import ParameterError, check_fields, param, require
 
 KINDS = ("sine", "bump", "iso8608", "flat")
 #: ISO 8608 class -> geometric mean of G_d(n0) [m^3]
@@ -45,7 +45,7 @@ class RoadParams:
     n_min: float = param(0.011, "lowest spatial frequency of an ISO 8608 road [cycle/m]")
     n_max: float = param(2.83, "highest spatial frequency of an ISO 8608 road [cycle/m]")
 
-    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/layout.py)
+    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/wrappers/layout.py)
     RULES: ClassVar[dict] = {
         "kind": ("choice", KINDS),
         "amplitude": ("finite",),

@@ -1,6 +1,7 @@
-"""FMU ``PneumaticQuarterCar``: the quarter car with the thermodynamic air bellow (``fmus/plant.py``)."""
+"""FMU ``PneumaticQuarterCar``: the quarter car with the thermodynamic air bellow (``fmus/models/plant.py``)."""
 
-from . import native, plant
+from ..models import plant
+from ..numerics import native
 from .slavebase import PneucosimSlave
 
 

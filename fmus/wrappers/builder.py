@@ -8,7 +8,7 @@ after the FMU and a hash of everything it bundles::
     resources/
       PneumaticQuarterCar_<tag>.py                  the slave module pythonfmu imports (slavemodule.txt)
       pneucosim_pneumaticquartercar_<tag>/          the package: the FMU's modules, with relative imports
-        fmus/plant.py, fmus/slavebase.py, ...
+        fmus/models/plant.py, fmus/wrappers/slavebase.py, ...
         _pythonfmu/                                 pythonfmu's runtime, the one this FMU's binary was built with
 
 ``<tag>`` is the first 12 hex digits of the SHA-256 of the model name and every bundled file, so two FMUs share
@@ -33,9 +33,10 @@ from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree.ElementTree import tostring
 
-from . import documentation, native
+from ..numerics import native
+from . import documentation
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = ROOT / "fmus" / "build"
 
 #: FMI capability flags written into every modelDescription.xml
@@ -43,7 +44,7 @@ OPTIONS = {"needsExecutionTool": False, "canGetAndSetFMUstate": True, "canSerial
 
 #: pythonfmu's runtime modules (its builder and command line stay out of the FMUs)
 PYTHONFMU_RUNTIME = ("_version", "default_experiment", "enums", "fmi2slave", "logmsg", "variables")
-PYTHONFMU_INIT = '''"""pythonfmu's runtime, bundled with this FMU under a private name (see pneucosim's fmus/builder.py)."""
+PYTHONFMU_INIT = '''"""pythonfmu's runtime, bundled with this FMU under a private name (see pneucosim's fmus/wrappers/builder.py)."""
 
 from ._version import __version__
 from .default_experiment import DefaultExperiment
@@ -80,7 +81,7 @@ class FmuSpec:
     modules: tuple[str, ...]
     #: Python packages the host must provide besides the standard library
     needs: tuple[str, ...] = ()
-    #: bundles the compiled model kernels (``fmus/native``) for the build platform
+    #: bundles the compiled model kernels (``fmus/numerics/native``) for the build platform
     native: bool = False
 
     def sources(self) -> list[Path]:
@@ -102,27 +103,36 @@ CONTROLLER_MODULES = (
     "stepper",
     "core",
 )
-_BASE = ("fmus/__init__.py", "fmus/validation.py", "fmus/slavebase.py", "fmus/units.py")
-_NATIVE = ("fmus/native/__init__.py", "fmus/native/kernels.c", "fmus/native/layout.h")
+_BASE = ("fmus/numerics/validation.py", "fmus/wrappers/slavebase.py", "fmus/wrappers/units.py")
+_NATIVE = (
+    "fmus/numerics/native/__init__.py",
+    "fmus/numerics/native/kernels.c",
+    "fmus/numerics/native/layout.h",
+)
 FMUS = (
     FmuSpec(
         "PneumaticQuarterCar",
-        "fmus/pneumatic_quarter_car_fmu.py",
-        _BASE + _NATIVE + ("fmus/integrators.py", "fmus/plant.py"),
+        "fmus/wrappers/pneumatic_quarter_car_fmu.py",
+        _BASE + _NATIVE + ("fmus/numerics/integrators.py", "fmus/models/plant.py"),
         native=True,
     ),
-    FmuSpec("ProportionalValve", "fmus/proportional_valve_fmu.py", _BASE + ("fmus/valve.py",)),
+    FmuSpec(
+        "ProportionalValve", "fmus/wrappers/proportional_valve_fmu.py", _BASE + ("fmus/models/valve.py",)
+    ),
     FmuSpec(
         "RoadProfile",
-        "fmus/road_profile_fmu.py",
-        _BASE + _NATIVE + ("fmus/road.py",),
+        "fmus/wrappers/road_profile_fmu.py",
+        _BASE + _NATIVE + ("fmus/models/road.py",),
         native=True,
         needs=("numpy",),
     ),
     FmuSpec(
         "AdaptiveFuzzyController",
-        "fmus/adaptive_fuzzy_controller_fmu.py",
-        _BASE + _NATIVE + ("fmus/integrators.py",) + tuple(f"controller/{m}.py" for m in CONTROLLER_MODULES),
+        "fmus/wrappers/adaptive_fuzzy_controller_fmu.py",
+        _BASE
+        + _NATIVE
+        + ("fmus/numerics/integrators.py",)
+        + tuple(f"controller/{m}.py" for m in CONTROLLER_MODULES),
         native=True,
     ),
 )
@@ -141,21 +151,29 @@ def _pythonfmu_dir() -> Path:
     return Path(metadata.distribution("pythonfmu").locate_file("pythonfmu")).resolve()
 
 
+def _with_packages(modules) -> set[str]:
+    """``modules`` and the ``__init__.py`` of every folder above them: a bundled module's relative imports
+    (``from ..numerics import native``) need each package on the way."""
+    out = set(modules)
+    for module in modules:
+        folders = Path(module).parent.parts
+        out.update("/".join(folders[: i + 1]) + "/__init__.py" for i in range(len(folders)))
+    return out
+
+
 def _bundle(spec: FmuSpec) -> dict[str, bytes]:
     """Package-relative path -> content of every file the FMU's package holds (the package's own
     ``__init__.py`` aside, which names the tag)."""
-    files = {m: (ROOT / m).read_bytes() for m in sorted((spec.wrapper, *spec.modules))}
-    if "controller/__init__.py" not in files and any(m.startswith("controller/") for m in files):
-        raise ValueError(f"{spec.model}: bundles controller modules without controller/__init__.py")
+    files = {m: (ROOT / m).read_bytes() for m in sorted(_with_packages((spec.wrapper, *spec.modules)))}
     runtime = _pythonfmu_dir()
     for name in PYTHONFMU_RUNTIME:
         files[f"_pythonfmu/{name}.py"] = (runtime / f"{name}.py").read_bytes()
     files["_pythonfmu/__init__.py"] = PYTHONFMU_INIT.encode()
     if spec.native:
         for name, content in _kernel_files().items():
-            files[f"fmus/native/{native.platform_tag()}/{name}"] = content
+            files[f"fmus/numerics/native/{native.platform_tag()}/{name}"] = content
         for name, content in _win64_kernel_files().items():  # a Windows CPython loads these instead
-            files[f"fmus/native/{native.WIN64_TAG}/{name}"] = content
+            files[f"fmus/numerics/native/{native.WIN64_TAG}/{name}"] = content
     return files
 
 
@@ -304,7 +322,7 @@ def build(out_dir: Path | None = None, *, only: tuple[str, ...] | None = None) -
     if native.mode() == "native":
         native.library()  # PNEUCOSIM_KERNELS=native and no kernels: say so here (KernelError), not in the build
     proc = subprocess.run(
-        [sys.executable, "-m", "pneucosim.fmus.builder", str(out_dir), *[s.model for s in specs]],
+        [sys.executable, "-m", "pneucosim.fmus.wrappers.builder", str(out_dir), *[s.model for s in specs]],
         capture_output=True,
         text=True,
         cwd=ROOT,

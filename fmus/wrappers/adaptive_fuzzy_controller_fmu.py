@@ -2,8 +2,8 @@
 
 import dataclasses
 
-from .. import controller
-from . import native
+from ... import controller
+from ..numerics import native
 from .slavebase import PneucosimSlave
 
 #: the nominal car's bellow pressure at rest (docs/model.md): the start value of the input ``P``

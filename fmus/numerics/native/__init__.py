@@ -28,7 +28,7 @@ under a lock, so concurrent processes neither see a partial library nor compile 
 error if it cannot load) or ``python`` (the pure-Python path, for comparison).
 
 A model holds two backends behind the same calls, a Python one (the specification) and a native one over
-the library (``controller/kernels.py``, ``fmus/plant.py``); ``backend`` chooses between them once, where the
+the library (``controller/kernels.py``, ``fmus/models/plant.py``); ``backend`` chooses between them once, where the
 library loads, so that no function of a model asks which path it is on.
 """
 
@@ -135,7 +135,7 @@ WIN64_TAG = "win_amd64"
 
 
 def _inside_fmu() -> bool:
-    """Bundled in an FMU, this package is ``pneucosim_<model>_<tag>.fmus.native``, never compiled into."""
+    """Bundled in an FMU, this package is ``pneucosim_<model>_<tag>.fmus.numerics.native``, never compiled into."""
     return not (__package__ or "").startswith("pneucosim.")
 
 

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from .validation import ParameterError, check_fields, param, require
+from ..numerics.validation import ParameterError, check_fields, param, require
 
 _SQRT_PI = math.sqrt(math.pi)
 
@@ -37,7 +37,7 @@ class ValveParams:
     dP_fade: float = param(1.0e5, "pressure band over which the flow fades to zero at either limit [Pa]")
     tau: float = param(0.0, "spool time constant, 0 = no lag [s]")
 
-    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/layout.py)
+    #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/wrappers/layout.py)
     RULES: ClassVar[dict] = {
         "u_L": ("pos",),
         "k_a": ("pos",),

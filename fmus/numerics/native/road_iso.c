@@ -1,5 +1,5 @@
 /*
- * ISO 8608 road coefficients in C, bit for bit the ones fmus/road.py computes with numpy in
+ * ISO 8608 road coefficients in C, bit for bit the ones fmus/models/road.py computes with numpy in
  * Road.__init__ (its `if p.kind == "iso8608":` branch), so a host without Python can build the same road.
  *
  * The chain it mirrors, in draw order:
@@ -230,7 +230,7 @@ static double pcg64_next_double(pcg64 *rng)
 
 /* ---- the road ---------------------------------------------------------------------------------------- */
 
-/* fills packed[0 .. 2 + 4*n) exactly as fmus/road.py Road.__init__ builds Road.iso_packed:
+/* fills packed[0 .. 2 + 4*n) exactly as fmus/models/road.py Road.__init__ builds Road.iso_packed:
    [n, offset, amp[n], amp*omega[n], omega[n], phase[n]]; returns 0, or -1 if n < 1 */
 PNC_ROAD_ISO_EXPORT int pnc_road_iso_coefficients(unsigned long long seed, int n, double n_min, double n_max,
                                                   double gd0, double speed, double *packed)
