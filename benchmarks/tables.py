@@ -5,7 +5,7 @@
     .venv/bin/python benchmarks/tables.py --record bench_long_run   # only the benchmarks named
 
 ``benchmarks/results/`` holds the last run on this machine (not committed); ``benchmarks/recorded/`` the run
-the documentation quotes (committed, with its machine and versions). ``tests/test_docs.py`` checks that
+the documentation quotes (committed, with its machine and versions). ``tests/docs/test_docs.py`` checks that
 every table is what the recorded JSON renders.
 
 ``--record`` takes a benchmark's results only where they change a figure the tables show: a run whose

@@ -2,7 +2,7 @@
 
 Prints one JSON object: the sha256 of ``results.csv`` of ``pneucosim run`` for every shipped scenario, of
 the shipped sweep's ``sweep.csv`` (its ``wall_time`` column left out) and of a short tuning's log (its wall
-times and code hashes left out). ``tests/test_same_bits.py`` runs it with CPU kernels forced through the environment
+times and code hashes left out). ``tests/studies/test_same_bits.py`` runs it with CPU kernels forced through the environment
 (OpenBLAS core types, numpy's SIMD features, glibc's hardware capabilities) and compares with
 ``tests/data/recorded-outputs.json``.
 """
@@ -49,7 +49,7 @@ def platform_gap() -> str | None:
     The one dependency that really differs is the C library's libm (``exp``, ``log``, ``pow``, ``sin``,
     ``cos``): glibc 2.36 uses its FMA variants on CPUs with AVX2 and FMA, and those round a few arguments in a
     thousand differently from its other variants (docs/verification.md). CPU kernels of OpenBLAS and numpy
-    do not count: ``tests/test_same_bits.py`` forces them and the digests hold.
+    do not count: ``tests/studies/test_same_bits.py`` forces them and the digests hold.
     """
     want = recorded()["platform"]
     here = {"machine": platform.machine(), "system": platform.system(), "libc": list(platform.libc_ver())}

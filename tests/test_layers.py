@@ -236,7 +236,15 @@ def test_every_module_imports_only_its_floor_and_below(module):
 
 @pytest.mark.parametrize("module", sorted(m for m, f in FLOOR_OF.items() if f == "engine"))
 def test_the_engine_imports_nothing_of_the_models(module):
-    """The engine knows nothing of suspensions: it imports only the engine (tests/test_engine.py runs it on
+    """The engine knows nothing of suspensions: it imports only the engine (tests/engine/test_engine.py runs it on
     FMUs that are not pneucosim's)."""
     foreign = sorted(t for t in _targets(ROOT / module) if FLOOR_OF[t] != "engine")
     assert not foreign, f"{module} imports {foreign}"
+
+
+def test_the_tests_mirror_the_floors():
+    """``tests/`` has a folder per floor (those with tests of their own), plus ``docs/`` (the docs run as
+    written) and ``hosts/`` (clean hosts and third-party tool chains); only this file and helpers sit above."""
+    folders = {p.parent.name for p in (ROOT / "tests").glob("*/test_*.py")}
+    assert folders <= set(FLOORS) | {"docs", "hosts"}, folders - set(FLOORS) - {"docs", "hosts"}
+    assert sorted(p.name for p in (ROOT / "tests").glob("test_*.py")) == ["test_layers.py"]

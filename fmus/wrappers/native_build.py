@@ -11,7 +11,7 @@
   ``binaries/win64/<model>.dll`` where ``x86_64-w64-mingw32-gcc`` is found.
 
 The flags are the kernels' (no fused multiply-add, no reassociation, no ``-march``), so a native FMU computes
-the same bits as the pythonfmu one (``tests/test_native_fmus.py`` runs every shipped scenario on both).
+the same bits as the pythonfmu one (``tests/wrappers/test_native_fmus.py`` runs every shipped scenario on both).
 """
 
 from __future__ import annotations

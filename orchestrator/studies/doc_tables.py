@@ -6,7 +6,7 @@ Each ``<!-- regress:NAME:begin -->`` ... ``<!-- regress:NAME:end -->`` block of 
 study of ``TABLES``: ``pneucosim regress`` (errors of four outputs against the monolithic reference, step by
 step, with the observed orders) or ``pneucosim regress --methods`` (fixed-step ZOH, linear extrapolation and
 the adaptive step). Wall times are left out: they belong to the machine (docs/performance.md), the errors
-are the same on every machine, and ``tests/test_doc_snippets.py`` checks the blocks are current.
+are the same on every machine, and ``tests/docs/test_doc_snippets.py`` checks the blocks are current.
 """
 
 from __future__ import annotations

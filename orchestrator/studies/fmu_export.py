@@ -8,7 +8,7 @@ the scenario's recorded variables as its outputs. pneucosim's own FMUs are embed
 scenario's effective parameters become the embedded FMUs' start values.
 
 Beside ``pneucosim run`` with ``[master] extrapolation = "zoh"`` and ``time = "products"`` (the container passes
-``t0 + n*h``) it gives the same numbers bit for bit (``tests/test_native_fmus.py``).
+``t0 + n*h``) it gives the same numbers bit for bit (``tests/wrappers/test_native_fmus.py``).
 """
 
 from __future__ import annotations
