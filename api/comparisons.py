@@ -45,17 +45,11 @@ def compare(
         Rows of ``variant`` and its metrics (units as in ``metrics.json``); ``table.data`` is the whole
         comparison, signals included.
     """
-    from . import controller
-    from .orchestrator.studies import compare as study
-    from .orchestrator.studies import cosim
+    from .orchestrator.studies import compare as study  # lazy: the studies load only when one runs
+    from .orchestrator.studies import cosim  # lazy: as above
 
     sc = load(scenario, **changes)
-    variants = list(variants) if variants is not None else list(study.VARIANTS)
-    bad = [v for v in variants if v not in controller.VARIANTS]
-    if bad:
-        raise ScenarioError(
-            "variants", [f"{v!r}: unknown variant (allowed: {', '.join(controller.VARIANTS)})" for v in bad]
-        )
+    variants = _checked_variants(list(variants) if variants is not None else list(study.VARIANTS))
     cosim.load_system(sc)
     if tuned is not None:
         load(tuned)  # a scenario file, checked before any work
@@ -67,13 +61,30 @@ def compare(
         with RunFolder(out, "compare", overwrite=overwrite):
             data = study.compare(sc, variants, out_dir=out / "runs", **kwargs)
             study.write(data, out)
+    return Table(_variant_rows(data), title=f"{sc.name}: controller variants", data=data, folder=out)
+
+
+def _checked_variants(variants: list[str]) -> list[str]:
+    """``variants``, each a controller variant: ``ScenarioError`` naming every unknown one otherwise."""
+    from . import controller  # lazy: the controller package loads only when a comparison runs
+
+    bad = [v for v in variants if v not in controller.VARIANTS]
+    if bad:
+        raise ScenarioError(
+            "variants", [f"{v!r}: unknown variant (allowed: {', '.join(controller.VARIANTS)})" for v in bad]
+        )
+    return variants
+
+
+def _variant_rows(data: dict) -> list[dict]:
+    """One row per variant of a comparison: its scalar metrics and its reference's RMS acceleration."""
     rows = []
     for v, m in data["variants"].items():
         row = {"variant": v, **{k: x for k, x in m.items() if not isinstance(x, (dict, list))}}
         if v in data["reference"]:
             row["reference_rms_acceleration"] = data["reference"][v].get("rms_acceleration")
         rows.append(row)
-    return Table(rows, title=f"{sc.name}: controller variants", data=data, folder=out)
+    return rows
 
 
 def regress(
@@ -109,8 +120,8 @@ def regress(
         One row per step: ``step`` [s], ``wall_time`` [s] and, per variable, its max and RMS error (in its
         unit) and the observed order; ``table.data`` is the whole study.
     """
-    from .orchestrator.studies import cosim
-    from .orchestrator.studies import regress as study
+    from .orchestrator.studies import cosim  # lazy: the studies load only when one runs
+    from .orchestrator.studies import regress as study  # lazy: as above
 
     sc = load(scenario, **changes)
     settings = study.settings(sc)
@@ -134,11 +145,16 @@ def regress(
             data = measure()
             study.write(data, out)
             if methods:
-                (out / "methods.json").write_text(json.dumps(data["methods"], indent=2) + "\n")
-                with open(out / "regress.md", "a") as f:
-                    f.write("\n## Coupling methods: error vs wall time\n\n")
-                    f.write(study.methods_table(data["methods"]) + "\n")
+                _write_methods(data["methods"], out, study.methods_table(data["methods"]))
     return Table(_error_rows(data), title=f"{sc.name}: error vs step", data=data, folder=out)
+
+
+def _write_methods(methods: dict, out: Path, table: str) -> None:
+    """The coupling methods' comparison: ``methods.json``, and ``table`` appended to ``regress.md``."""
+    (out / "methods.json").write_text(json.dumps(methods, indent=2) + "\n")
+    with open(out / "regress.md", "a") as f:
+        f.write("\n## Coupling methods: error vs wall time\n\n")
+        f.write(table + "\n")
 
 
 def _check_grid(sc, steps: list[float], horizon) -> None:
