@@ -71,7 +71,7 @@ __all__ = ["__version__", *_EXPORTS]
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+    from importlib.metadata import PackageNotFoundError, version  # lazy: about 50 ms, for __version__ only
 
     try:
         return version("pneucosim")
@@ -83,7 +83,7 @@ def __getattr__(name: str):
     if name == "__version__":
         value = _version()
     elif name in _EXPORTS:
-        from importlib import import_module
+        from importlib import import_module  # lazy: importing the package loads only what the interpreter has
 
         value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
     else:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 from .orchestrator.engine.runfolder import check_writable
@@ -27,7 +28,8 @@ def build(out=None, *, native: bool = False, strict: bool = False) -> list[Path]
     list of pathlib.Path
         The FMUs written; ``.warnings`` lists what they lack.
     """
-    from .fmus.wrappers import builder, native_build
+    from .fmus.numerics import native as kernels  # lazy: the builders (numpy among them) load only to build
+    from .fmus.wrappers import builder, native_build  # lazy: as above
 
     if native:
         out = Path(out).resolve() if out else native_build.DEFAULT_OUT
@@ -47,17 +49,11 @@ def build(out=None, *, native: bool = False, strict: bool = False) -> list[Path]
     out = Path(out).resolve() if out else builder.DEFAULT_OUT
     check_writable(out, "--out", folder=True)
     if strict:
-        from .fmus.numerics import native as kernels
-
         try:
             kernels.bundle_files()  # what the FMUs would bundle: a library compiled here and verified
         except kernels.KernelError as exc:
             raise BuildError(f"--strict: the compiled kernels cannot be built: {exc}") from exc
     paths = BuildResult(builder.build(out))  # without kernels it warns on stderr itself
-    import shutil
-
-    from .fmus.numerics import native as kernels
-
     if shutil.which(kernels.MINGW) is None:
         paths.warnings.append(
             f"no win64 kernels in the FMUs: {kernels.MINGW} is not on PATH (Debian: apt-get install "

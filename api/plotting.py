@@ -50,7 +50,7 @@ def plot(
     matplotlib.figure.Figure
         ``fig.savefig("runs.png")`` writes it; in a notebook it is shown.
     """
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: pyplot (about 0.4 s) loads only when a figure is drawn
 
     if isinstance(results, Result):
         results = [results]

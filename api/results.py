@@ -68,7 +68,7 @@ class Result:
     def to_frame(self):
         """The signals as a ``pandas.DataFrame`` indexed by time [s] (needs pandas, not a dependency)."""
         try:
-            import pandas as pd
+            import pandas as pd  # optional: pandas is not a dependency
         except ImportError as exc:
             raise ImportError("Result.to_frame needs pandas: pip install pandas") from exc
         data = {k: v for k, v in self.signals.items() if k != "time"}
@@ -194,7 +194,7 @@ class Table:
     def to_frame(self):
         """The rows as a ``pandas.DataFrame`` (needs pandas, not a dependency)."""
         try:
-            import pandas as pd
+            import pandas as pd  # optional: pandas is not a dependency
         except ImportError as exc:
             raise ImportError("Table.to_frame needs pandas: pip install pandas") from exc
         return pd.DataFrame(self.rows, columns=self.columns)

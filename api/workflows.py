@@ -46,7 +46,7 @@ def load(scenario, **changes) -> Scenario:
     ScenarioError
         The file cannot be read, or the scenario has problems (every one is listed); an unknown change.
     """
-    from .orchestrator.studies import cosim
+    from .orchestrator.studies import cosim  # lazy: the studies load only when a function runs
 
     sc = scenario if isinstance(scenario, Scenario) else cosim.load(scenario)
     if not changes:
@@ -107,7 +107,7 @@ def run(
     >>> r = pneucosim.run("scenarios/paper-sine.toml", stop_time=2.0)
     >>> r.metrics["rms_acceleration"]  # [m/s²]
     """
-    from .orchestrator.studies import cosim
+    from .orchestrator.studies import cosim  # lazy: the studies load only when a function runs
 
     sc = load(scenario, **changes)
     if out is None:
@@ -149,8 +149,8 @@ def reference(
     Result
         As ``run``'s; ``metadata["reference"]`` names the integrator that ran and its right-hand side calls.
     """
-    from .orchestrator.studies import closed_loop
-    from .orchestrator.studies import reference as ref
+    from .orchestrator.studies import closed_loop  # lazy: the studies load only when a function runs
+    from .orchestrator.studies import reference as ref  # lazy: as above
 
     sc = load(scenario, **changes)
     loop = closed_loop.build(sc)  # every problem before the folder is touched; no FMU is built or read
@@ -166,7 +166,7 @@ def reference(
 
 def tolerances(method: str, rtol: float, integrator: str):
     """The reference's solver settings, checked: ``ScenarioError`` naming the bad one."""
-    from .orchestrator.studies import reference as ref
+    from .orchestrator.studies import reference as ref  # lazy: the studies load only when a function runs
 
     problems = []
     if method not in ref.METHODS:
@@ -182,7 +182,7 @@ def tolerances(method: str, rtol: float, integrator: str):
 
 def metrics_of(run_) -> dict:
     """A run's ``metrics.json``: ``studies.metrics.compute`` of its signals, its completion and events."""
-    from .orchestrator.studies import metrics
+    from .orchestrator.studies import metrics  # lazy: the studies load only when a function runs
 
     m = metrics.compute(run_.signals, limits=run_.metadata.get("limits"))
     # a metric the run is too short for (``..._after_2s`` of a 1 s run) is NaN: None in JSON, strict JSON
@@ -193,7 +193,7 @@ def metrics_of(run_) -> dict:
 
 
 def _written(run_, out: Path, report: bool) -> Result:
-    from .orchestrator.studies import report as reports
+    from .orchestrator.studies import report as reports  # lazy: the studies load only when a function runs
 
     m = metrics_of(run_)
     (out / "metrics.json").write_text(json.dumps(m, indent=2, sort_keys=True, allow_nan=False) + "\n")
