@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -13,13 +14,10 @@ from .commands import Progress, default_out
 
 
 def cmd_sweep(args) -> int:
-    from ..studies import sweep as sw
+    from ..studies import sweep as sw  # lazy: numpy and the sweep load only for `sweep`
 
     sweep = sw.load(args.sweep)
-    if args.workers is not None and args.workers < 1:
-        raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
-    if args.scheduler is not None:
-        _check_scheduler(args.scheduler)
+    _check_cluster(args)
     out = Path(args.out) if args.out else default_out(f"{sweep.path.stem}")
     sw.check_axes(sweep)
     if args.scheduler is not None:
@@ -39,10 +37,7 @@ def cmd_sweep(args) -> int:
             n_cases = len(sweep.cases())
             done = len(sw.resumable(sw.read_rows(out), sweep, context, retry_failed=args.retry_failed))
             if not args.quiet:
-                where = (
-                    args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
-                )
-                print(f"{n_cases} cases ({done} already in {out}), on {where}", file=sys.stderr)
+                print(f"{n_cases} cases ({done} already in {out}), on {_where(args)}", file=sys.stderr)
             rows = sw.run(
                 sweep,
                 out,
@@ -61,27 +56,10 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_tune(args) -> int:
-    from ..studies import tune, tune_search
+    from ..studies import tune_search  # lazy: only `tune` needs it
 
-    if args.workers is not None and args.workers < 1:
-        raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
-    if args.scheduler is not None:
-        _check_scheduler(args.scheduler)
-    overrides = {"budget": args.budget, "seed": args.seed, "min_adaptation": args.min_adaptation}
-    if tune.is_tuning_file(args.spec) or _names_a_base(args.spec):  # a tuning file
-        if args.params:
-            raise ScenarioError("--params", [f"{args.spec}: a tuning file names its parameters itself"])
-        t = tune.load(args.spec, overrides)  # the options given override the file's settings
-    elif args.params:
-        t = tune.from_command_line(
-            args.spec,
-            args.params,
-            200 if args.budget is None else args.budget,
-            1 if args.seed is None else args.seed,
-            args.min_adaptation,
-        )
-    else:
-        raise ScenarioError("--params", ["a scenario needs --params NAME[,NAME...] (or give a tuning file)"])
+    _check_cluster(args)
+    t = _tuning(args)
     out = Path(args.out)
     if args.scheduler is not None:
         check_scheduler_answers(args.scheduler)
@@ -97,13 +75,10 @@ def cmd_tune(args) -> int:
     try:
         with folder:
             if not args.quiet:
-                where = (
-                    args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
-                )
                 print(
                     f"tuning {', '.join(p.name for p in t.params)} of {t.base.name}: about {t.budget} "
                     f"evaluations (co-simulation at h and h/{t.finer}{', reference' if t.reference else ''}), "
-                    f"on {where}",
+                    f"on {_where(args)}",
                     file=sys.stderr,
                 )
             summary = tune_search.run(
@@ -126,8 +101,42 @@ def cmd_tune(args) -> int:
     return 0
 
 
+def _tuning(args):
+    """The tuning ``tune`` runs: a tuning file's, with the options given overriding its settings, or one of
+    a scenario and ``--params``."""
+    from ..studies import tune  # lazy: only `tune` needs it
+
+    overrides = {"budget": args.budget, "seed": args.seed, "min_adaptation": args.min_adaptation}
+    if tune.is_tuning_file(args.spec) or _names_a_base(args.spec):  # a tuning file
+        if args.params:
+            raise ScenarioError("--params", [f"{args.spec}: a tuning file names its parameters itself"])
+        return tune.load(args.spec, overrides)
+    if args.params:
+        return tune.from_command_line(
+            args.spec,
+            args.params,
+            200 if args.budget is None else args.budget,
+            1 if args.seed is None else args.seed,
+            args.min_adaptation,
+        )
+    raise ScenarioError("--params", ["a scenario needs --params NAME[,NAME...] (or give a tuning file)"])
+
+
+def _check_cluster(args) -> None:
+    """``--workers`` at least 1 and ``--scheduler`` an address, or ``ScenarioError`` (before any work)."""
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError("--workers", [f"{args.workers}: must be >= 1"])
+    if args.scheduler is not None:
+        _check_scheduler(args.scheduler)
+
+
+def _where(args) -> str:
+    """Where the cases run, for the opening line: the scheduler's address or the local cluster."""
+    return args.scheduler or f"a local cluster of {args.workers or os.cpu_count()} worker processes"
+
+
 def _names_a_base(path) -> bool:
-    from ..studies.sweep_file import is_sweep_file
+    from ..studies.sweep_file import is_sweep_file  # lazy: it loads numpy; only `tune` asks
 
     return is_sweep_file(path)
 
@@ -151,8 +160,6 @@ def _scheduler_lost(exc: SchedulerLost, what: str, log: Path, items: str) -> int
 
 def _check_scheduler(address: str) -> None:
     """A Dask scheduler address: ``scheme://host:port`` (tcp, tls, ws, wss, ucx) or ``host:port``."""
-    import re
-
     if not re.fullmatch(r"((tcp|tls|ws|wss|ucx)://)?[A-Za-z0-9_.\-\[\]:]+:\d{1,5}", address):
         raise ScenarioError(
             "--scheduler", [f"{address!r}: expected a Dask scheduler address like tcp://host:8786"]
