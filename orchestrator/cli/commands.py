@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from pathlib import Path
 
+from ... import building
 from ..engine.errors import EXIT_FAILED, ScenarioError
 from ..engine.runfolder import STOP, check_writable
 
@@ -15,14 +17,12 @@ from ..engine.runfolder import STOP, check_writable
 def _checked(path):
     """The scenario file at ``path``, every problem of the file and against its FMUs listed at once (exit 2
     before any work): the first thing each command that runs a scenario does."""
-    from ..studies import cosim
+    from ..studies import cosim  # lazy: each command loads only the studies it runs
 
     return cosim.check_scenario(path)[0]
 
 
 def cmd_build(args) -> int:
-    from ... import building
-
     try:
         paths = building.build(args.out, native=args.native, strict=args.strict)
     except building.BuildError as exc:
@@ -56,13 +56,11 @@ class Progress:
 
 
 def default_out(name: str) -> Path:
-    import time
-
     return Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
 def cmd_run(args) -> int:
-    from ... import workflows
+    from ... import workflows  # lazy: each command loads only the studies it runs
 
     sc = _checked(args.scenario)
     if args.strict:
@@ -94,7 +92,7 @@ def kernels_line(metadata: dict) -> str:
 
 
 def cmd_reference(args) -> int:
-    from ... import workflows
+    from ... import workflows  # lazy: each command loads only the studies it runs
 
     sc = _checked(args.scenario)
     out = Path(args.out) if args.out else default_out(f"{sc.name}-reference")
@@ -106,7 +104,7 @@ def cmd_reference(args) -> int:
         sc, out=out, overwrite=args.overwrite, method=args.method, rtol=args.rtol, integrator=args.integrator
     )
     if args.baseline:
-        from ..studies import regression_baseline
+        from ..studies import regression_baseline  # lazy: only --baseline needs it
 
         changed = regression_baseline.write(result, result.metrics, Path(args.baseline))
         for path in changed:
@@ -138,8 +136,8 @@ def _parse_thresholds(items) -> dict:
 
 
 def cmd_regress(args) -> int:
-    from ... import comparisons
-    from ..studies import regress
+    from ... import comparisons  # lazy: each command loads only the studies it runs
+    from ..studies import regress  # lazy: as above
 
     sc = _checked(args.scenario)
     steps = comparisons.check_steps(args.steps.split(","), "--steps") if args.steps else None
@@ -165,8 +163,8 @@ def cmd_regress(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from ... import comparisons
-    from ..studies import compare
+    from ... import comparisons  # lazy: each command loads only the studies it runs
+    from ..studies import compare  # lazy: as above
 
     sc = _checked(args.scenario)
     variants = args.variants.split(",") if args.variants else None
@@ -204,7 +202,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from ..studies import cosim, sweep_file, tune
+    from ..studies import cosim, sweep_file, tune  # lazy: each command loads only the studies it runs
 
     if tune.is_tuning_file(args.scenario):  # [[param]] tables: a tuning file, checked as `tune` checks it
         t = tune.load(args.scenario)
@@ -214,7 +212,7 @@ def cmd_check(args) -> int:
         )
         return 0
     if sweep_file.is_sweep_file(args.scenario):
-        from ..studies import sweep as sw
+        from ..studies import sweep as sw  # lazy: only a sweep file needs it
 
         sweep = sw.load(args.scenario)
         sw.check_axes(sweep)
@@ -229,7 +227,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from ..studies import cosim, ssp_export
+    from ..studies import cosim, ssp_export  # lazy: each command loads only the studies it runs
 
     out = Path(args.out)
     check_writable(out, "--out", folder=False)
@@ -255,7 +253,7 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_export_fmu(args) -> int:
-    from ..studies import cosim, fmu_export
+    from ..studies import cosim, fmu_export  # lazy: each command loads only the studies it runs
 
     out = Path(args.out).resolve()
     check_writable(out, "--out", folder=False)

@@ -12,6 +12,7 @@ import argparse
 import os
 import signal
 import sys
+from importlib import import_module
 
 from ... import _SIGNALS, _leave_at_once  # the console script's signal handling from its first line
 
@@ -182,8 +183,6 @@ def _command(module: str, name: str):
     """The sub-command ``name`` of ``module``, imported when it runs (``--help`` imports nothing)."""
 
     def run(args) -> int:
-        from importlib import import_module
-
         return getattr(import_module(f".{module}", __package__), name)(args)
 
     return run
@@ -201,7 +200,7 @@ class _Version(argparse.Action):
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+    from importlib.metadata import PackageNotFoundError, version  # lazy: about 50 ms, for --version only
 
     try:
         return version("pneucosim")
@@ -212,11 +211,11 @@ def _version() -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = make_parser()
     args = parser.parse_args(argv)
-    from ...fmus.numerics import native
-    from ...fmus.numerics.validation import ParameterError
-    from ...fmus.wrappers.builder import BuildFailed
-    from ..engine.errors import CosimError, FmuRefused, ScenarioError
-    from ..engine.runfolder import STOP, Interrupted, checkpoint
+    from ...fmus.numerics import native  # lazy: --help and a usage error load none of these
+    from ...fmus.numerics.validation import ParameterError  # lazy: as above
+    from ...fmus.wrappers.builder import BuildFailed  # lazy: as above
+    from ..engine.errors import CosimError, FmuRefused, ScenarioError  # lazy: as above
+    from ..engine.runfolder import STOP, Interrupted, checkpoint  # lazy: as above
 
     try:
         native.mode()  # a PNEUCOSIM_KERNELS the kernels do not know is refused before any work
@@ -255,7 +254,7 @@ def entry() -> None:
     """
     for s in _SIGNALS:  # (already so if the console script imported this module)
         signal.signal(s, _leave_at_once)
-    from ..engine.runfolder import STOP
+    from ..engine.runfolder import STOP  # after the handlers: a signal while it loads ends the command
 
     with STOP:  # held from here to the exit, so that no signal finds the default handler back
         try:
