@@ -10,8 +10,10 @@ from .archive import check_archive
 from .domain import GENERIC, Domain
 from .errors import ScenarioError
 from .scenario import Scenario
+from .scenario import load as load_scenario
 from .scenario_spec import _allowed_keys
-from .system import check_against_fmus, read_system
+from .system import read_system
+from .system_check import check_against_fmus
 
 
 def _parameters(scenario: Scenario, system, mds: dict, domain: Domain, problems: list) -> dict:
@@ -129,10 +131,8 @@ def check_scenario(path, *, domain: Domain = GENERIC):
     problems of its own is checked against its system's FMUs too (what of it is valid), so that ``check``
     does not list the file's problems first and the names it gets wrong only once those are fixed. The FMUs
     are read as they are (the caller builds them first)."""
-    from . import scenario as scenario_file
-
     try:
-        sc = scenario_file.load(path, domain=domain)
+        sc = load_scenario(path, domain=domain)
     except ScenarioError as exc:
         partial = getattr(exc, "partial", None)
         if partial is None or not partial.system.is_file():

@@ -1,5 +1,6 @@
 """System descriptions in SSP: read ``SystemStructure.ssd`` files (via ``fmpy.ssp.ssd.read_ssd``, which also
-validates against the SSP 1.0 schema), check them against the FMUs, and write them back (export).
+validates against the SSP 1.0 schema) into a ``SystemDescription``; ``system_check`` checks one against its
+FMUs, ``ssd_write`` writes one back (export).
 
 Supported: one flat system of FMI 2.0 Co-Simulation components, Real connections without transformations,
 inline parameter bindings (``ssd:ParameterValues/ssv:ParameterSet``). Anything else is refused with a
@@ -8,10 +9,13 @@ message naming the element.
 
 from __future__ import annotations
 
+import hashlib
 import io
+import shutil
+import tempfile
 import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from urllib.parse import unquote, urlparse
 from xml.etree import ElementTree as ET
 
@@ -92,11 +96,6 @@ def _extracted(path: Path, data: bytes) -> Path:
     """The folder an ``.ssp`` archive's files (its FMUs under ``resources/``) are extracted to, once per
     content: its components' sources resolve there, as they do inside the archive. Written under a temporary
     name and renamed, so that a reader never sees half of it; no entry may leave the folder or be a link."""
-    import hashlib
-    import shutil
-    import tempfile
-    from pathlib import PurePosixPath
-
     folder = Path(tempfile.gettempdir()) / f"pneucosim-ssp-{hashlib.sha256(data).hexdigest()[:16]}"
     if folder.is_dir():
         return folder
@@ -256,81 +255,3 @@ def read_system(path) -> SystemDescription:
         raise ScenarioError(path, problems)
     start, stop = _default_experiment(data)
     return SystemDescription(path, ssd.system.name, tuple(components), tuple(connections), start, stop)
-
-
-def check_against_fmus(system: SystemDescription, model_descriptions: dict) -> None:
-    """Check every connection and binding against the FMUs' model descriptions; raise listing all problems."""
-    problems = []
-    for conn in system.connections:
-        for comp, var, want in ((conn.src, conn.src_var, "output"), (conn.dst, conn.dst_var, "input")):
-            variables = {v.name: v for v in model_descriptions[comp].modelVariables}
-            v = variables.get(var)
-            if v is None:
-                allowed = ", ".join(n for n, x in variables.items() if x.causality == want)
-                problems.append(f"connection {conn}: {comp} has no variable {var!r} ({want}s: {allowed})")
-            elif v.causality != want:
-                problems.append(f"connection {conn}: {comp}.{var} is a {v.causality}, not an {want}")
-            elif v.type != "Real":
-                problems.append(
-                    f"connection {conn}: {comp}.{var} is {v.type}; only Real connections are supported"
-                )
-    for comp in system.components:
-        variables = {v.name: v for v in model_descriptions[comp.name].modelVariables}
-        for name in comp.parameters:
-            v = variables.get(name)
-            if v is None or v.causality != "parameter":
-                problems.append(
-                    f"component {comp.name}: parameter binding {name!r} names no parameter of "
-                    f"{model_descriptions[comp.name].modelName}"
-                )
-    if not problems:
-        cycle = algebraic_loop(system, model_descriptions)
-        if cycle:
-            problems.append(
-                "algebraic loop of direct feedthrough: " + " -> ".join(cycle) + " (pneucosim has no "
-                "algebraic-loop solver; break the loop with a component whose output depends on its "
-                "state only)"
-            )
-    if problems:
-        raise ScenarioError(system.path, problems)
-
-
-def algebraic_loop(system: SystemDescription, model_descriptions: dict) -> list[str] | None:
-    """A cycle of connections and direct feedthrough (``ModelStructure/Outputs`` dependencies; an output that
-    declares none depends on every input), as ``comp.var`` names, or None."""
-    graph: dict = {}
-    for conn in system.connections:
-        graph.setdefault((conn.src, conn.src_var), []).append((conn.dst, conn.dst_var))
-    for comp in system.components:
-        md = model_descriptions[comp.name]
-        inputs = [v.name for v in md.modelVariables if v.causality == "input"]
-        for unknown in md.outputs:
-            deps = inputs if unknown.dependencies is None else [d.name for d in unknown.dependencies]
-            for d in deps:
-                graph.setdefault((comp.name, d), []).append((comp.name, unknown.variable.name))
-    state, stack = {}, []
-
-    def visit(node):
-        state[node] = 1
-        stack.append(node)
-        for nxt in graph.get(node, ()):
-            if state.get(nxt) == 1:
-                cycle = stack[stack.index(nxt) :] + [nxt]
-                return [f"{c}.{v}" for c, v in cycle]
-            if nxt not in state:
-                found = visit(nxt)
-                if found:
-                    return found
-        stack.pop()
-        state[node] = 2
-        return None
-
-    for node in list(graph):
-        if node not in state:
-            found = visit(node)
-            if found:
-                return found
-    return None
-
-
-#: OMSimulator's vendor namespace (its own SSDs declare it so); it reads the prefixes literally
