@@ -8,6 +8,7 @@ import functools
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
+from xml.etree import ElementTree
 
 from fmpy import platform, read_model_description, sharedLibraryExtension
 
@@ -42,6 +43,26 @@ def _check_archive(path: Path):
     path = Path(path)
     if not path.is_file():
         raise FmuRefused(f"{path}: no such FMU file")
+    names = _checked_entries(path)
+    if "modelDescription.xml" not in names:
+        raise FmuRefused(f"{path}: not an FMU (no modelDescription.xml)")
+    _check_fmi_kind(path)
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises plain exceptions for malformed XML
+        raise FmuRefused(f"{path}: unreadable modelDescription.xml: {exc}") from exc
+    if md.fmiVersion != "2.0":
+        raise FmuRefused(f"{path}: FMI version {md.fmiVersion!r}; only FMI 2.0 is supported")
+    if md.coSimulation is None:
+        raise FmuRefused(f"{path}: not a Co-Simulation FMU (only FMI 2.0 CS is supported)")
+    binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+    if binary not in names:
+        raise FmuRefused(f"{path}: no binary {binary} for this platform")
+    return md
+
+
+def _checked_entries(path: Path) -> set[str]:
+    """The archive's entry names, once none escapes the extraction folder or is a link and every CRC holds."""
     try:
         with zipfile.ZipFile(path) as zf:
             for info in zf.infolist():
@@ -67,10 +88,11 @@ def _check_archive(path: Path):
                 raise FmuRefused(f"{path}: entry {damaged!r} is damaged (its CRC-32 check fails); refused")
     except zipfile.BadZipFile as exc:
         raise FmuRefused(f"{path}: not an FMU (not a zip archive: {exc})") from exc
-    if "modelDescription.xml" not in names:
-        raise FmuRefused(f"{path}: not an FMU (no modelDescription.xml)")
-    from xml.etree import ElementTree
+    return names
 
+
+def _check_fmi_kind(path: Path) -> None:
+    """Refuse, from the raw XML (before fmpy reads it), a model description that is not FMI 2.0 Co-Simulation."""
     try:
         with zipfile.ZipFile(path) as zf:
             root = ElementTree.fromstring(zf.read("modelDescription.xml"))
@@ -81,15 +103,3 @@ def _check_archive(path: Path):
         raise FmuRefused(f"{path}: FMI version {version!r}; only FMI 2.0 is supported")
     if root.find("CoSimulation") is None:
         raise FmuRefused(f"{path}: not a Co-Simulation FMU (only FMI 2.0 CS is supported)")
-    try:
-        md = read_model_description(str(path), validate=False)
-    except Exception as exc:  # fmpy raises plain exceptions for malformed XML
-        raise FmuRefused(f"{path}: unreadable modelDescription.xml: {exc}") from exc
-    if md.fmiVersion != "2.0":
-        raise FmuRefused(f"{path}: FMI version {md.fmiVersion!r}; only FMI 2.0 is supported")
-    if md.coSimulation is None:
-        raise FmuRefused(f"{path}: not a Co-Simulation FMU (only FMI 2.0 CS is supported)")
-    binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
-    if binary not in names:
-        raise FmuRefused(f"{path}: no binary {binary} for this platform")
-    return md
