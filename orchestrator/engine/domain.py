@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import platform
 
+import fmpy
 import numpy as np
 
 from .system import SystemDescription
@@ -113,8 +114,6 @@ GENERIC = Domain()
 
 
 def versions(domain: Domain = GENERIC) -> dict:
-    import fmpy
-
     out = {
         "python": platform.python_version(),
         "numpy": np.__version__,

@@ -14,6 +14,7 @@ from __future__ import annotations
 import collections
 import ctypes
 import shutil
+import signal
 import tempfile
 from pathlib import Path
 
@@ -66,7 +67,7 @@ def _dispatch(env, instance, status, category, message):
 
 def _load_proxy():
     try:
-        from fmpy.logging import addLoggerProxy
+        from fmpy.logging import addLoggerProxy  # guarded: fmpy ships no logger proxy for some platforms
 
         return addLoggerProxy
     except Exception:  # pragma: no cover - fmpy ships no proxy for this platform
@@ -226,8 +227,6 @@ class FmuSlave:
     def _timed_step(self, t: float, h: float) -> int:
         """fmi2DoStep under a SIGALRM watchdog: the handler raises inside whatever Python code runs (a
         pythonfmu FMU's ``do_step`` included, which turns it into fmi2Fatal)."""
-        import signal
-
         fired = []
 
         def alarm(signum, frame):

@@ -5,7 +5,7 @@ read from, and its checks as a whole (values in range, timing, the algorithm's c
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from . import algorithms
@@ -79,8 +79,6 @@ class Scenario:
 
     def with_changes(self, **changes) -> Scenario:
         """A copy with ``changes``, validated like a file."""
-        from dataclasses import replace
-
         return replace(self, **changes)
 
     def problems(self) -> list[str]:

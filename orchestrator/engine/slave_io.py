@@ -4,6 +4,8 @@ into its slice of the master's vector ``Y``, its inputs gathered from ``Y`` by a
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 
 #: extrapolation name -> polynomial order through the last 1, 2 or 3 communication points
@@ -35,8 +37,6 @@ class SlaveIO:
         self._weights = None
 
     def bind(self, Y: np.ndarray):
-        import ctypes
-
         self.Y = Y
         self.y = Y[self.offset : self.offset + self.n_out]
         self.y_ptr = self.y.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
