@@ -5,6 +5,6 @@ scenario, runs the same way and says what it cannot be combined with (``master.A
 from __future__ import annotations
 
 from .adaptive import AdaptiveJacobi
-from .master import GaussSeidel, Jacobi
+from .fixed_step import GaussSeidel, Jacobi
 
 ALGORITHMS = {cls.name: cls for cls in (Jacobi, GaussSeidel, AdaptiveJacobi)}

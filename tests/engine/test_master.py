@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from pneucosim.orchestrator.engine.adaptive import AdaptiveJacobi
 from pneucosim.orchestrator.engine.errors import CosimError
-from pneucosim.orchestrator.engine.master import GaussSeidel, Jacobi, stepping_loop
+from pneucosim.orchestrator.engine.fixed_step import GaussSeidel, Jacobi
+from pneucosim.orchestrator.engine.master import stepping_loop
 from pneucosim.orchestrator.engine.recorder import Recorder
 from pneucosim.orchestrator.engine.slave_io import SlaveIO
 
