@@ -16,21 +16,20 @@ from __future__ import annotations
 
 import hashlib
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .algorithms import ALGORITHMS
 from .domain import GENERIC, Domain, versions
 from .errors import CosimError
-from .fmi import FmuSlave
+from .execution import Cosimulation, make_algorithm
 from .loading import load_system, models
 from .recorder import Recorder
 from .runfolder import STOP, write_json
 from .scenario import Scenario
-from .slave_io import EXTRAPOLATION, SlaveIO
 from .system import SystemDescription
 
 
@@ -83,72 +82,6 @@ class RunResult:
     events: list = field(default_factory=list)
 
 
-class Cosimulation:
-    """The instantiated system: slaves with their buffers, ready to be initialised and stepped."""
-
-    def __init__(self, scenario: Scenario, system: SystemDescription, params: dict, record: tuple):
-        self.scenario, self.system = scenario, system
-        self.slaves: list[FmuSlave] = []
-        try:
-            for c in system.components:
-                self.slaves.append(FmuSlave(c.source, c.name))
-        except BaseException:
-            self.close()
-            raise
-        self.params = params
-        # layout of Y: per slave, the outputs that feed a connection or the recorder
-        used = {c.name: [] for c in system.components}
-        for conn in system.connections:
-            used[conn.src].append(conn.src_var)
-        for var in record:
-            comp, name = var.split(".", 1)
-            used[comp].append(name)
-        slots, offset = {}, 0
-        layout = []
-        for c in system.components:
-            outs = list(dict.fromkeys(used[c.name]))
-            layout.append((c.name, outs, offset))
-            for i, name in enumerate(outs):
-                slots[(c.name, name)] = offset + i
-            offset += len(outs)
-        self.slots = slots
-        self.names = [None] * offset  #: (instance, variable) of each entry of Y
-        for key, i in slots.items():
-            self.names[i] = key
-        self.Y = np.zeros(offset)
-        self.io = []
-        for slave, (name, outs, off) in zip(self.slaves, layout):
-            conns = [k for k in system.connections if k.dst == name]
-            io = SlaveIO(
-                slave, [k.dst_var for k in conns], [slots[(k.src, k.src_var)] for k in conns], outs, off
-            )
-            io.bind(self.Y)
-            self.io.append(io)
-
-    def initialize(self, algorithm):
-        sc = self.scenario
-        for s in self.slaves:
-            s.setup(sc.start_time, sc.stop_time)
-            for k, v in self.params.get(s.name, {}).items():
-                s.set_start(k, v)
-            s.enter_init()
-        if sc.initial_exchange == "single-pass":
-            # one pass in signal-flow order in Initialization Mode, nothing after: inputs upstream of a
-            # feedback keep their start values for the first step (what fmpy's container FMU does)
-            algorithm.initial_exchange(sweeps=1, settle=False)
-            for s in self.slaves:
-                s.exit_init()
-            return
-        algorithm.initial_exchange()
-        for s in self.slaves:
-            s.exit_init()
-        algorithm.initial_exchange()
-
-    def close(self):
-        for s in self.slaves:
-            s.close()
-
-
 def _digest(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
@@ -157,37 +90,8 @@ def _either(stop, flag):
     return flag if stop is None or stop is flag else (lambda: flag.requested or stop())
 
 
-def make_algorithm(scenario: Scenario, cosim: Cosimulation):
-    """The scenario's algorithm over the instantiated system, configured (rates, extrapolation, exchange
-    order, time grid): ``(algorithm, output every k steps, rows)``. What may combine with what is each
-    algorithm's ``problems``, checked with the scenario."""
-    for io in cosim.io:
-        io.rate = scenario.rates.get(io.name, 1)
-        io.set_extrapolation(
-            [
-                EXTRAPOLATION[scenario.extrapolate.get(f"{io.name}.{v}", scenario.extrapolation)]
-                for v in io.inputs
-            ]
-        )
-    cls = ALGORITHMS[scenario.algorithm]
-    algorithm = cls.from_scenario(scenario, cosim.io)
-    every, n_rows = cls.output_plan(scenario)
-    algorithm.time_grid = scenario.time_grid
-    if scenario.exchange == "connection-order":
-        by = {io.name: io for io in cosim.io}
-        plan = {}
-        for k in cosim.system.connections:
-            plan.setdefault(k.dst, [])
-            if by[k.src] not in plan[k.dst]:
-                plan[k.dst].append(by[k.src])
-        algorithm.exchange_plan = [(by[d], srcs) for d, srcs in plan.items()]
-    return algorithm, every, n_rows
-
-
 def _set_timeouts(scenario: Scenario, cosim: Cosimulation, meta: dict) -> None:
     if scenario.step_timeout > 0:
-        import threading
-
         if threading.current_thread() is threading.main_thread():
             for s in cosim.slaves:
                 s.timeout = scenario.step_timeout
@@ -250,12 +154,7 @@ def simulate(
     """
     system, mds, params = load_system(scenario, domain=domain)
     limits = domain.limits(scenario.limits, models(system, mds), params)[0]
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        # marked as running until the end rewrites it: after a kill -9 the folder says it is incomplete
-        write_json(out_dir / "metadata.json", {"run": {"command": "run", "complete": False, "status": "running",
-                                                       "pid": os.getpid()}})  # fmt: skip
+    out_dir = _mark_running(out_dir)
     meta = _metadata(scenario, system, mds, params, domain)
     if limits:
         meta["limits"] = {**limits, "strict": scenario.strict}
@@ -274,15 +173,8 @@ def simulate(
         cosim.initialize(algorithm)
         meta.update(domain.initialized({sl.name: list(sl.log) for sl in cosim.slaves}))
         _set_timeouts(scenario, cosim, meta)
-        t_loop = time.perf_counter()
-        complete = algorithm.run(
-            scenario, [recorder, *observers], stop=stop, progress=progress, names=cosim.names
-        )
-        meta["loop_wall_time"] = time.perf_counter() - t_loop
-        if algorithm.summary() is not None:
-            meta[algorithm.name] = algorithm.summary()
-        if out_dir is not None:
-            algorithm.write_log(out_dir)
+        complete = _step_to_end(scenario, cosim, algorithm, [recorder, *observers], meta, out_dir,
+                                stop=stop, progress=progress)  # fmt: skip
         if not complete:
             error = f"interrupted at t = {algorithm.now():.9g} s"
     except CosimError as exc:
@@ -296,6 +188,32 @@ def simulate(
             cosim.close()
     return _finish(scenario, meta, recorder, domain, out_dir, stop, t_wall, complete, error, algorithm,
                    failure, abort, limits, observers)  # fmt: skip
+
+
+def _mark_running(out_dir: Path | None) -> Path | None:
+    """The output folder made, its ``metadata.json`` marked as running until the end rewrites it: after a
+    kill -9 the folder says it is incomplete."""
+    if out_dir is None:
+        return None
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / "metadata.json", {"run": {"command": "run", "complete": False, "status": "running",
+                                                   "pid": os.getpid()}})  # fmt: skip
+    return out_dir
+
+
+def _step_to_end(scenario: Scenario, cosim: Cosimulation, algorithm, observers: list, meta: dict, out_dir, *,
+                 stop, progress) -> bool:  # fmt: skip
+    """The stepping loop, to the scenario's end or a stop (True where the end was reached); its wall time,
+    the algorithm's summary and its log files recorded."""
+    t_loop = time.perf_counter()
+    complete = algorithm.run(scenario, observers, stop=stop, progress=progress, names=cosim.names)
+    meta["loop_wall_time"] = time.perf_counter() - t_loop
+    if algorithm.summary() is not None:
+        meta[algorithm.name] = algorithm.summary()
+    if out_dir is not None:
+        algorithm.write_log(out_dir)
+    return complete
 
 
 def _recorder(scenario: Scenario, cosim: Cosimulation, out_dir, every: int, n_rows: int) -> Recorder:
