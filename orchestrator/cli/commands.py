@@ -11,7 +11,8 @@ from pathlib import Path
 
 from ... import building
 from ..engine.errors import EXIT_FAILED, ScenarioError
-from ..engine.runfolder import STOP, check_writable
+from ..engine.runfolder import check_writable
+from ..engine.stop_signals import STOP
 
 
 def _checked(path):

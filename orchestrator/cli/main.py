@@ -215,11 +215,11 @@ def main(argv: list[str] | None = None) -> int:
     from ...fmus.numerics.validation import ParameterError  # lazy: as above
     from ...fmus.wrappers.builder import BuildFailed  # lazy: as above
     from ..engine.errors import CosimError, FmuRefused, ScenarioError  # lazy: as above
-    from ..engine.runfolder import STOP, Interrupted, checkpoint  # lazy: as above
+    from ..engine.stop_signals import STOP, Interrupted, checkpoint  # lazy: as above
 
     try:
         native.mode()  # a PNEUCOSIM_KERNELS the kernels do not know is refused before any work
-        with STOP:  # signals ask to stop; a command stops at its next safe point (runfolder.py)
+        with STOP:  # signals ask to stop; a command stops at its next safe point (stop_signals.py)
             code = args.func(args)
             checkpoint()  # a signal at the very end still says so in the exit status
             return code
@@ -254,7 +254,7 @@ def entry() -> None:
     """
     for s in _SIGNALS:  # (already so if the console script imported this module)
         signal.signal(s, _leave_at_once)
-    from ..engine.runfolder import STOP  # after the handlers: a signal while it loads ends the command
+    from ..engine.stop_signals import STOP  # after the handlers: a signal while it loads ends the command
 
     with STOP:  # held from here to the exit, so that no signal finds the default handler back
         try:

@@ -28,8 +28,9 @@ from .errors import CosimError
 from .execution import Cosimulation, make_algorithm
 from .loading import load_system, models
 from .recorder import Recorder
-from .runfolder import STOP, write_json
+from .runfolder import write_json
 from .scenario import Scenario
+from .stop_signals import STOP
 from .system import SystemDescription
 
 
@@ -158,7 +159,7 @@ def simulate(
     meta = _metadata(scenario, system, mds, params, domain)
     if limits:
         meta["limits"] = {**limits, "strict": scenario.strict}
-    # a signal stops any run at its next communication point, whoever called it (runfolder.STOP)
+    # a signal stops any run at its next communication point, whoever called it (stop_signals.STOP)
     stop = _either(stop, STOP)
     t_wall = time.perf_counter()
     cosim = recorder = failure = abort = algorithm = None

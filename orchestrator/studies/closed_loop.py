@@ -12,8 +12,8 @@ from ...controller import core
 from ...fmus.models import plant, road, valve
 from ...fmus.numerics import native
 from ..engine.errors import ScenarioError
-from ..engine.runfolder import STOP, checkpoint
 from ..engine.scenario import Scenario
+from ..engine.stop_signals import STOP, checkpoint
 from . import models
 
 ROLES = {

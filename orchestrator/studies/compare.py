@@ -11,8 +11,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..engine.runfolder import checkpoint
 from ..engine.scenario import Scenario
+from ..engine.stop_signals import checkpoint
 from . import cosim, limits, metrics, report
 from .models import variant_scenario
 

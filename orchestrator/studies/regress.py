@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..engine.runfolder import checkpoint
 from ..engine.scenario import Scenario
+from ..engine.stop_signals import checkpoint
 from . import cosim, reference
 from .regress_section import Settings, settings  # noqa: F401 (this module's interface: its [regress] section)
 

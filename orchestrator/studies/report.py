@@ -194,7 +194,7 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
         return None, "This run is the passive car: no passive baseline beside it."
     if not result.complete and not result.metadata.get("run", {}).get("failed_on"):  # (a strict limit: whole)
         return None, "No passive baseline: the run is incomplete (a baseline would cover another span)."
-    from ..engine.runfolder import STOP
+    from ..engine.stop_signals import STOP
 
     # a signal during the baseline ends the baseline, not the report: the command exits 128 + n after it;
     # its outputs stream into the metrics, a block of rows at a time (none kept: flat in the run's length)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..engine import toml_file
 from ..engine.errors import ScenarioError
-from ..engine.runfolder import checkpoint
+from ..engine.stop_signals import checkpoint
 from ..engine.toml_file import Rule, integer, key, one_of, read_settings, unknown_keys
 
 MODES = ("grid", "monte-carlo", "both")

@@ -68,11 +68,11 @@ def _terminal_signals_blocked():
     thread started from this one (the cluster's event loop, the threads that start the worker processes)
     and kept across ``exec``, so the workers -- those started now and those a nanny starts again later --
     never see these signals: only this process does, and it decides at its next safe point
-    (``runfolder.checkpoint``). A signal that arrives meanwhile is not lost: it is held until the mask is
+    (``stop_signals.checkpoint``). A signal that arrives meanwhile is not lost: it is held until the mask is
     restored, or taken by another thread of this process (either way the handler runs). The workers still
     end when this process closes the cluster (a message, then SIGKILL) and when it dies (the nanny's pipe
     closes)."""
-    from ..engine.runfolder import SIGNALS
+    from ..engine.stop_signals import SIGNALS
 
     if not hasattr(signal, "pthread_sigmask"):  # not POSIX: no process groups to share a Ctrl-C with
         yield
@@ -132,7 +132,7 @@ def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress)
     case whose worker died too. Sweeps and tunings run their cases through here.
 
     Raises ``SchedulerLost`` when the scheduler goes away meanwhile (no case is then recorded as failed for
-    it), and ``runfolder.Interrupted`` at the first safe point after a signal."""
+    it), and ``stop_signals.Interrupted`` at the first safe point after a signal."""
     import dask
     from dask.distributed import Client, LocalCluster
 
@@ -219,7 +219,7 @@ def _gather_rows(client, todo: list, p: dict, progress, task: tuple, scheduler=N
     """
     from dask.distributed import KilledWorker, wait
 
-    from ..engine.runfolder import checkpoint
+    from ..engine.stop_signals import checkpoint
 
     state = {"remote": None}
 
@@ -242,7 +242,7 @@ def _gather_rows(client, todo: list, p: dict, progress, task: tuple, scheduler=N
     running: dict = {}
     finished = 0
     while waiting or running:
-        checkpoint()  # at least every 0.1 s: a signal is seen at once (runfolder.STOP)
+        checkpoint()  # at least every 0.1 s: a signal is seen at once (stop_signals.STOP)
         try:
             slots = max(1, sum(client.nthreads().values()))
             while waiting and len(running) < slots:

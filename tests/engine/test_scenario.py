@@ -351,6 +351,6 @@ def test_one_sigterm_stops_check_of_a_sweep_of_many_samples(tmp_path, monkeypatc
     monkeypatch.setattr(sweep_file, "checkpoint", checkpoint)
     assert main(["check", str(path)]) == 143
     assert sent
-    from pneucosim.orchestrator.engine.runfolder import STOP
+    from pneucosim.orchestrator.engine.stop_signals import STOP
 
     assert not STOP.requested  # the request ended with its command: it stopped every later run once
