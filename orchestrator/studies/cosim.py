@@ -16,8 +16,9 @@ import re
 from ..engine import cosimulation as engine
 from ..engine import domain
 from ..engine import scenario as scenario_file
-from ..engine.cosimulation import Cosimulation, RunResult, make_algorithm  # noqa: F401 (this module's interface)
+from ..engine.cosimulation import RunResult
 from ..engine.errors import ScenarioError
+from ..engine.execution import Cosimulation, make_algorithm  # noqa: F401 (this module's interface)
 from ..engine.scenario import Scenario
 from ..engine.system import SystemDescription, read_system
 from . import limits as _limits
