@@ -1,5 +1,5 @@
 """The ``pneucosim`` sub-commands that run one scenario or study in this process: build, run, reference,
-regress, compare, check, export-ssp. Each is a thin layer over a library function; ``cli.py`` parses the
+regress, compare, check, export-ssp. Each is a thin layer over a library function; ``main.py`` parses the
 command line and maps exceptions to exit statuses."""
 
 from __future__ import annotations
