@@ -1,5 +1,5 @@
 """``pneucosim compare``: one co-simulation per controller variant, a comparison table and overlaid figures,
-and the paper's claims side by side with what this physics gives.
+and the paper's claims side by side with what this physics gives (``compare_claims.py``).
 
 The Markdown this writes into a documentation page between ``<!-- compare:<scenario>:begin -->`` and
 ``<!-- compare:<scenario>:end -->`` is produced by the command (``--readme docs/results.md`` for the paper
@@ -11,25 +11,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..engine.errors import ScenarioError
 from ..engine.scenario import Scenario
 from ..engine.stop_signals import checkpoint
-from . import cosim, limits, metrics, report
+from . import cosim, limits, metric_labels, metrics, paper_figures, reference, report
+from .compare_claims import LABELS, PAPER_VARIANTS, claims
 from .models import variant_scenario
 
-#: the paper's five (its claims are about these)
-PAPER_VARIANTS = ("passive", "backstepping", "back_cfc", "back_ppf", "proposed")
 #: what ``compare`` runs by default: the paper's five and the LQR row, what a linear design gets from this valve
 VARIANTS = PAPER_VARIANTS + ("lqr",)
-LABELS = {
-    "passive": "Passive",
-    "backstepping": "Backstepping",
-    "back_cfc": "Back-CFC",
-    "back_ppf": "Back-PPF",
-    "proposed": "Proposed (Table 2)",
-    "tuned": "Proposed (tuned)",
-    "lqr": "LQR (full state)",
-}
-#: (key, format) of the table's columns; titles and units from ``metrics.METRICS``
+#: (key, format) of the table's columns; titles and units from ``metric_labels.METRICS``
 COLUMNS = (
     ("rms_acceleration", "{:.3f}"),
     ("rms_acceleration_after_2s", "{:.3f}"),
@@ -50,7 +41,7 @@ COLUMNS = (
 
 def title(key: str) -> str:
     """A column's title: the metric's short label and its unit."""
-    d = metrics.METRICS[key]
+    d = metric_labels.METRICS[key]
     return f"{d.short} [{d.unit}]"
 
 
@@ -72,15 +63,13 @@ def _metrics(run) -> dict:
 def _reductions(results: dict):
     ref = results.get("passive", {}).get("rms_acceleration")
     for m in results.values():
-        red = metrics.reduction(m.get("rms_acceleration"), ref)
+        red = metric_labels.reduction(m.get("rms_acceleration"), ref)
         if red is not None:
             m["reduction_vs_passive"] = red
 
 
 def tuned_scenario(sc: Scenario, tuned: Path, controller: str = "controller") -> Scenario:
     """``sc`` with the controller parameters of the scenario file ``tuned`` (a ``pneucosim tune`` result)."""
-    from . import cosim
-
     params = {k: dict(v) for k, v in sc.parameters.items()}
     params[controller] = {**params.get(controller, {}), **cosim.load(tuned).parameters.get(controller, {})}
     return sc.with_changes(parameters=params, name=f"{sc.name}-tuned")
@@ -101,8 +90,6 @@ def compare(
     The reference separates what the controller does from what the co-simulation's coupling delay (about
     two communication steps around the loop with Jacobi) does to it.
     """
-    from . import reference
-
     results, signals, refs = {}, {}, {}
     runs = [(v, variant_scenario(sc, v)) for v in variants]
     if tuned is not None:
@@ -190,101 +177,12 @@ def table(result: dict, which: str = "variants") -> str:
 def conventions() -> str:
     """What the tables' signs, counts and "never" mean, stated once above them."""
     return (
-        f"{metrics.REDUCTION_RULE}. {report.settling_rule()} PPF violations [count]: in brackets, the count's "
-        "fraction of the controller's RK4 sub-steps (co-simulation) or of the output intervals (reference). "
-        "Limits reached [count]: the recorded samples with the wheel lifted off (RTF >= 1), beyond the bump "
-        "or rebound stop or with the bellow pressure out of range (docs/troubleshooting.md), and their "
+        f"{metric_labels.REDUCTION_RULE}. {report.settling_rule()} PPF violations [count]: in brackets, the "
+        "count's fraction of the controller's RK4 sub-steps (co-simulation) or of the output intervals "
+        "(reference). Limits reached [count]: the recorded samples with the wheel lifted off (RTF >= 1), beyond "
+        "the bump or rebound stop or with the bellow pressure out of range (docs/troubleshooting.md), and their "
         "fraction; warnings, not faults, unless the scenario is strict."
     )
-
-
-def claims(result: dict) -> str:
-    """The paper's claims next to what pneucosim measures (only where the paper's five variants ran)."""
-    cols = [result["variants"]] + ([result["reference"]] if result.get("reference") else [])
-    if not all(v in r for r in cols for v in PAPER_VARIANTS):
-        return ""
-    texts = [_claims(r) for r in cols]
-    head = f"| claim | paper | pneucosim co-simulation ({result['algorithm']}, h = {result['step']:g} s) |"
-    sep = "|---|---|---|"
-    if len(texts) > 1:
-        head += " pneucosim monolithic reference |"
-        sep += "---|"
-    lines = [
-        "The paper's claims beside pneucosim's; a reduction vs passive [%] is positive where the RMS body "
-        "acceleration is lower than the passive car's (better), the paper's as pneucosim's.",
-        "",
-        head,
-        sep,
-    ]
-    for i, (a, b, _) in enumerate(texts[0]):
-        lines.append(f"| {a} | {b} | " + " | ".join(t[i][2] for t in texts) + " |")
-    return "\n".join(lines)
-
-
-#: the paper's RMS body acceleration reduction, proposed vs passive [%] (its "70.6 % lower")
-PAPER_REDUCTION = 70.6
-
-
-def vs_passive(red: float) -> str:
-    """A reduction vs passive [%] in the tables' convention, and what it means in words."""
-    text = f"{red:+.1f} %"
-    if round(red, 1) == 0:
-        return f"{text} (as passive)"
-    return f"{text} ({'lower' if red > 0 else 'higher'} than passive)"
-
-
-def _claims(r: dict) -> list:
-    p = r["proposed"]
-    by_acc = sorted(PAPER_VARIANTS, key=lambda v: r[v]["rms_acceleration"])
-    by_u = sorted([v for v in PAPER_VARIANTS if v != "passive"], key=lambda v: r[v]["rms_command"])
-    settle = metrics.settled(p.get("settling_time"), p.get("end_time"))
-    rows = [
-        (
-            "RMS body acceleration, proposed vs passive: reduction [%]",
-            vs_passive(PAPER_REDUCTION),
-            f"{vs_passive(p['reduction_vs_passive'])}: "
-            f"{p['rms_acceleration']:.3f} vs {r['passive']['rms_acceleration']:.3f} m/s²",
-        ),
-        (
-            "convergence of z_s",
-            "to zero by t ≈ 2.0 s",
-            f"abs z_s < 1 mm for good (for at least {metrics.SETTLE_HOLD:g} s before the end of the run): "
-            + (f"from t = {settle:.2f} s" if settle is not None else "never"),
-        ),
-        (
-            "RSD < 1 (proposed)",
-            "yes",
-            f"max abs RSD {p['max_abs_rsd']:.2f} (t = 0: z_s(0)/z_M = 1.25), "
-            f"{p.get('max_abs_rsd_after_2s', float('nan')):.2f} after 2 s",
-        ),
-        ("RTF < 1 (proposed)", "yes", f"max RTF {p['max_rtf']:.2f}"),
-        ("smallest control voltage", "proposed", " < ".join(LABELS[v] for v in by_u) + " (RMS command)"),
-        ("ranking by RMS acceleration", "proposed best", " < ".join(LABELS[v] for v in by_acc)),
-        ("PPF bounds kept (proposed)", "yes", f"{p.get('ppf_violations_sampled', 0)} samples outside"),
-    ]
-    if "lqr" in r:
-        q = r["lqr"]
-        best = min(("proposed", "tuned"), key=lambda v: r.get(v, p)["rms_acceleration"])
-        rows.insert(
-            1,
-            (
-                "RMS body acceleration, full-state LQR (linear, this valve inverted) vs passive: reduction [%]",
-                "—",
-                f"{vs_passive(q['reduction_vs_passive'])}: {q['rms_acceleration']:.3f} m/s²; "
-                f"{LABELS[best]} at {r[best]['rms_acceleration'] / q['rms_acceleration']:.2f}× the LQR's",
-            ),
-        )
-    if "tuned" in r:
-        t = r["tuned"]
-        rows.insert(
-            1,
-            (
-                "RMS body acceleration, proposed **tuned** (`pneucosim tune`) vs passive: reduction [%]",
-                "—",
-                f"{vs_passive(t['reduction_vs_passive'])}: {t['rms_acceleration']:.3f} m/s²",
-            ),
-        )
-    return rows
 
 
 def markdown_block(result: dict) -> str:
@@ -318,7 +216,7 @@ def markdown_block(result: dict) -> str:
 def write(result: dict, out_dir: Path) -> list[Path]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    files = report.figures(
+    files = paper_figures.figures(
         {LABELS.get(v, v): s for v, s in result["signals"].items()},
         out_dir,
         bounds={"proposed": result["signals"].get("proposed", {})},
@@ -342,8 +240,6 @@ def render_readme(text: str, result: dict) -> str:
     """``text`` with the scenario's generated comparison block replaced."""
     begin, end = f"<!-- compare:{result['scenario']}:begin -->", f"<!-- compare:{result['scenario']}:end -->"
     if begin not in text or end not in text:
-        from ..engine.errors import ScenarioError
-
         raise ScenarioError("--readme", [f"no {begin} ... {end} block to update"])
     head, rest = text.split(begin, 1)
     _, tail = rest.split(end, 1)

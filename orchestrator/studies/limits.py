@@ -28,8 +28,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from types import SimpleNamespace
 
 import numpy as np
+
+from ...fmus.models.plant import PlantParams
+from ...fmus.models.valve import ValveParams
+from ..engine.recorder import blocks
 
 #: (event, metrics.json key of its count, what it is) of every limit, in the order reports list them
 KINDS = (
@@ -105,9 +110,6 @@ def settings(user: dict, models: dict, params: dict) -> tuple[dict, list[str]]:
     the system has no PneumaticQuarterCar) from the scenario's ``[limits]`` over the defaults of the
     effective ``z_M``, ``P_atm`` and the valve's ``P_s``. ``models``: instance -> model name; ``params``:
     instance -> effective parameters, as the schema typed them (it validates them: not again here)."""
-    from ...fmus.models.plant import PlantParams
-    from ...fmus.models.valve import ValveParams
-
     found = problems(user)
     plants = [i for i, m in models.items() if m == PLANT_MODEL]
     if not plants:
@@ -123,8 +125,6 @@ def settings(user: dict, models: dict, params: dict) -> tuple[dict, list[str]]:
 
 def _effective(cls, values: dict):
     """The fields of ``cls`` (a parameter dataclass) that the limits read: its defaults under ``values``."""
-    from types import SimpleNamespace
-
     return SimpleNamespace(**{f.name: values.get(f.name, f.default) for f in fields(cls)})
 
 
@@ -246,8 +246,6 @@ def events(signals, limits: dict) -> list[dict]:
     time); none without limits."""
     if not limits:
         return []
-    from ..engine.recorder import blocks
-
     counter = Counter(limits)
     for block in blocks(signals, counter.names):
         counter.feed(block)

@@ -18,6 +18,7 @@ import numpy as np
 from ..engine.scenario import Scenario
 from ..engine.stop_signals import checkpoint
 from . import cosim, reference
+from .paper_figures import pyplot
 from .regress_section import Settings, settings  # noqa: F401 (this module's interface: its [regress] section)
 
 VARIABLES = ("plant.z_s", "plant.zddot_s", "plant.P", "controller.u")
@@ -109,11 +110,6 @@ def violations(result: dict, thresholds: dict) -> list[str]:
 
 
 def plot(result: dict, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from .report import pyplot
-
     plt = pyplot()
 
     hs = np.array([r["step"] for r in result["rows"]])

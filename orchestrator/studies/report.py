@@ -1,4 +1,6 @@
-"""Figures like the paper's Figs. 3-7 and a Markdown report of a run or of a comparison."""
+"""A Markdown report of a run (``run_report``): its metrics with units, beside the passive car's with the
+reduction against it, the counts with what they are out of, its physical limits and events, and the
+figures like the paper's Figs. 3-7 (``paper_figures.py``)."""
 
 from __future__ import annotations
 
@@ -6,128 +8,22 @@ from pathlib import Path
 
 import numpy as np
 
+from ...fmus.numerics.integrators import substeps
+from ..engine.errors import ScenarioError
+from ..engine.recorder import columns
+from ..engine.stop_signals import STOP
+from . import metric_labels, reference
 from . import metrics as _metrics
-
-
-def pyplot():
-    """matplotlib, imported when a figure is drawn (half a second: a run's report needs it only there)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-#: (file stem, title, signal, y label, scale)
-FIGURES = (
-    ("displacement", "Sprung mass displacement (Fig. 3)", "plant.z_s", "z_s [m]", 1.0),
-    ("acceleration", "Sprung mass acceleration (Fig. 4)", "plant.zddot_s", "zddot_s [m/s^2]", 1.0),
-    ("rsd", "Relative suspension deflection (Fig. 5)", "plant.RSD", "RSD [-]", 1.0),
-    ("rtf", "Relative tire force (Fig. 6)", "plant.RTF", "RTF [-]", 1.0),
-    ("voltage", "Control signal (Fig. 7)", "controller.u", "u [V]", 1.0),
-)
-
-
-#: the signals the figures draw
-FIGURE_SIGNALS = tuple(f[2] for f in FIGURES) + (
-    "controller.ppf_upper",
-    "controller.ppf_lower",
-    "valve.u_applied",
-)
-#: a line of more samples is drawn from ``DECIMATE_BUCKETS`` buckets, each its min and max (so the peaks
-#: stay): a figure 880 pixels wide shows no more, and a long run's figures cost what a short run's do
-MAX_POINTS = 4000
-DECIMATE_BUCKETS = MAX_POINTS // 2
-
-
-def decimated(signals, names=FIGURE_SIGNALS, buckets: int = DECIMATE_BUCKETS) -> dict:
-    """``{name: (t, y)}`` of those ``names`` that ``signals`` (a dict or a ``ResultsFile``) has: the samples
-    as they are where there are at most ``2 buckets``, else each bucket's minimum and maximum in the order
-    they came (NaN kept: it is its bucket's extreme). Reads a ``ResultsFile`` once, a block of rows at a
-    time."""
-    from ..engine.recorder import ResultsFile, blocks
-
-    names = [n for n in names if n in signals and n != "time"]
-    if not names:
-        return {}
-    rows = signals.rows if isinstance(signals, ResultsFile) else len(signals["time"])
-    if rows is None:
-        rows = len(signals["time"])
-    if rows <= 2 * buckets:
-        cols = blocks(signals, ["time", *names], rows=max(rows, 1))
-        block = next(cols, None) or {n: np.zeros(0) for n in ["time", *names]}
-        return {n: (block["time"], block[n]) for n in names}
-    size = -(-rows // buckets)  # samples per bucket
-    parts = {n: ([], []) for n in names}
-    carry: dict = {}
-    for block in blocks(signals, ["time", *names]):
-        block = {n: np.concatenate([carry[n], v]) for n, v in block.items()} if carry else block
-        whole = len(block["time"]) // size * size
-        _min_max(block, names, whole, size, parts)
-        carry = {n: v[whole:] for n, v in block.items()}
-    if carry and len(carry["time"]):
-        _min_max(carry, names, len(carry["time"]), len(carry["time"]), parts)
-    return {n: (np.concatenate(ts), np.concatenate(ys)) for n, (ts, ys) in parts.items()}
-
-
-def _min_max(block: dict, names, whole: int, size: int, parts: dict) -> None:
-    """Append each bucket's min and max (by time order) of ``block[:whole]`` (``whole // size`` buckets)."""
-    if not whole:
-        return
-    base = np.arange(0, whole, size)[:, None]
-    for n in names:
-        y = block[n][:whole].reshape(-1, size)
-        lo, hi = np.argmin(y, axis=1)[:, None], np.argmax(y, axis=1)[:, None]
-        idx = (base + np.sort(np.hstack([lo, hi]), axis=1)).ravel()
-        parts[n][0].append(block["time"][idx])
-        parts[n][1].append(block[n][idx])
-
-
-def figures(runs: dict, out_dir: Path, *, bounds: dict | None = None, prefix: str = "") -> list[Path]:
-    """One PNG per quantity with every run of ``runs`` (label -> signals: a dict or a ``ResultsFile``)
-    overlaid, each line decimated (``decimated``); returns the files."""
-    plt = pyplot()
-    out_dir = Path(out_dir)
-    lines = {label: decimated(sig) for label, sig in runs.items()}
-    bound_lines = {k: decimated(v) for k, v in bounds.items()} if bounds else lines
-    files = []
-    for stem, title, name, ylabel, scale in FIGURES:
-        fig, ax = plt.subplots(figsize=(8, 3.6))
-        for label, sig in lines.items():
-            if name in sig and len(sig[name][0]):
-                ax.plot(sig[name][0], sig[name][1] * scale, label=label, lw=1.0)
-        if stem == "displacement":
-            for sig in bound_lines.values():
-                if "controller.ppf_upper" in sig and sig["controller.ppf_upper"][1].any():
-                    ax.plot(*sig["controller.ppf_upper"], "k--", lw=0.8, label="PPF bounds")
-                    ax.plot(*sig["controller.ppf_lower"], "k--", lw=0.8)
-                    break
-        if stem == "voltage":
-            for sig in lines.values():
-                if "valve.u_applied" in sig and len(lines) == 1:
-                    ax.plot(*sig["valve.u_applied"], lw=0.8, label="applied (after valve)")
-        if stem == "voltage":  # commands reach thousands of volts while the valve applies at most u_L = 10 V
-            ax.set_yscale("symlog", linthresh=10.0)
-        ax.set_title(title)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8, loc="upper right")
-        fig.tight_layout()
-        path = out_dir / f"{prefix}{stem}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        files.append(path)
-    return files
+from .closed_loop import build
+from .counter_events import COUNTERS  # metric -> event: the counters behind the controller's events
+from .limits import COUNT_KEYS, EVENTS
+from .models import variant_scenario
+from .paper_figures import figures
 
 
 def span(signals) -> tuple[int, float | None, float | None]:
     """``(samples, first time, last time)`` of ``signals`` (a dict or a ``ResultsFile``, whose time column
     alone is read)."""
-    from ..engine.recorder import columns
-
     t = columns(signals, ["time"]).get("time", np.zeros(0))
     return (len(t), float(t[0]), float(t[-1])) if len(t) else (0, None, None)
 
@@ -139,9 +35,6 @@ FIXED_STEP = ("jacobi", "gauss-seidel")
 def closed_loop(sc):
     """The scenario's closed loop as the monolithic reference builds it, or None where the reference does not
     know the system (not the four pneucosim components)."""
-    from ..engine.errors import ScenarioError
-    from .closed_loop import build
-
     try:
         return build(sc)
     except ScenarioError:
@@ -157,9 +50,6 @@ def count_totals(result, loop=None, span_=None) -> dict:
     ``ppf_violations_sampled`` counts recorded samples. ``loop``: ``closed_loop(result.scenario)``, if built;
     ``span_``: ``span(result.signals)``, if known.
     """
-    from ...fmus.numerics.integrators import substeps
-    from .limits import COUNT_KEYS
-
     n, first, last = span_ if span_ is not None else span(result.signals)
     out = {k: (n, "samples") for k in ("ppf_violations_sampled", *COUNT_KEYS)} if n else {}
     if n < 2:
@@ -185,17 +75,12 @@ def passive_baseline(result, loop) -> tuple[dict | None, str]:
     solved by the monolithic reference, a fraction of a co-simulation's cost, and a sentence that says where
     the numbers come from; ``(None, why)`` where there is none (the run is the passive car, or the reference
     does not know the system). The metrics carry ``end_time`` and ``count_totals`` for the table."""
-    from . import reference
-    from .models import variant_scenario
-
     if loop is None:
         return None, "No passive baseline: the monolithic reference does not know this system."
     if loop.g.variant == "passive":
         return None, "This run is the passive car: no passive baseline beside it."
     if not result.complete and not result.metadata.get("run", {}).get("failed_on"):  # (a strict limit: whole)
         return None, "No passive baseline: the run is incomplete (a baseline would cover another span)."
-    from ..engine.stop_signals import STOP
-
     # a signal during the baseline ends the baseline, not the report: the command exits 128 + n after it;
     # its outputs stream into the metrics, a block of rows at a time (none kept: flat in the run's length)
     stream = _metrics.Stream(limits=result.metadata.get("limits"))
@@ -251,10 +136,10 @@ def metrics_table(m: dict, totals: dict, end_time, passive: dict | None = None) 
     for key, v in m.items():
         if key == "events":
             continue
-        d = _metrics.METRICS.get(key, _metrics.Metric(key, key, "—"))
+        d = metric_labels.METRICS.get(key, metric_labels.Metric(key, key, "—"))
         row = f"| {d.label} | `{key}` | {d.unit} | {value_text(key, m, totals, end_time)} |"
         if passive is not None:
-            red = _metrics.reduction(v, passive.get(key)) if d.lower_is_better else None
+            red = metric_labels.reduction(v, passive.get(key)) if d.lower_is_better else None
             row += (
                 f" {value_text(key, passive, passive['count_totals'], passive['end_time'])} |"
                 f" {'—' if red is None else f'{red:+.1f}'} |"
@@ -293,7 +178,7 @@ def run_report(result, metrics: dict, out_dir: Path) -> Path:
     end_time = span_[2]
     lines += [f"{how}; wall time {meta['run']['wall_time']:.2f} s.", "", source, ""]
     if passive is not None:
-        lines += [f"{_metrics.REDUCTION_RULE}; shown where lower is better.", ""]
+        lines += [f"{metric_labels.REDUCTION_RULE}; shown where lower is better.", ""]
     totals = count_totals(result, loop, span_)
     lines += metrics_table(metrics, totals, end_time, passive)
     lines += ["", _settling_note(metrics.get("settling_time"), end_time)]
@@ -329,7 +214,6 @@ def _settling_note(raw, end_time) -> str:
 
 def limits_note(limits: dict, events: list) -> str:
     """The physical limits the run was judged by (``limits.py``), and whether it reached any."""
-    from .limits import EVENTS
 
     def value(k, unit, scale=1.0):
         v = limits.get(k)
@@ -350,8 +234,6 @@ def limits_note(limits: dict, events: list) -> str:
 def _event_line(e: dict, totals: dict) -> str:
     """One event of the run's metadata; a count with its fraction, as in the table: a controller counter's
     of its sub-steps, a physical limit's of the recorded samples (the event says how many)."""
-    from .counter_events import COUNTERS  # metric -> event: the counters behind the controller's events
-
     key = {event: k for k, event in COUNTERS.items()}.get(e["event"])
     parts = []
     for k, v in e.items():

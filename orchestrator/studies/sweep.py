@@ -25,12 +25,16 @@ skips what is done (resume).
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import os
 import time
 from pathlib import Path
 
+from ..engine.errors import ScenarioError
+from . import cosim, metrics
+from .paper_figures import pyplot
 from .sweep_file import DISTRIBUTIONS, MODES, Axis, Sweep, load  # noqa: F401 (this module's interface)
 from .tasks import materialise, run_tasks, scenario_payload
 
@@ -46,8 +50,6 @@ def run_case(p: dict, case: dict, axes: list, metric_names: list, stop_time) -> 
     t0 = time.perf_counter()
     row = {"case": case["case"], **case["values"], "status": "failed", "error": ""}
     try:
-        from . import cosim, metrics
-
         sc = cosim.load(materialise(p), build=False)
         params = {k: dict(v) for k, v in sc.parameters.items()}
         for name, comp, par in axes:
@@ -72,9 +74,6 @@ def _axes(sweep: Sweep) -> list:
 def check_axes(sweep: Sweep) -> None:
     """Every axis names a component of the base scenario's system and a parameter of that FMU: refused
     (``ScenarioError``, exit 2) before any case starts, rather than as every case failing."""
-    from ..engine.errors import ScenarioError
-    from . import cosim
-
     system, mds, _ = cosim.load_system(cosim.load(sweep.base))
     problems = []
     for a in sweep.axes:
@@ -96,8 +95,6 @@ def context(sweep: Sweep) -> str:
     """What every case of ``sweep`` shares, as a hash: the base scenario's text, the system's, every FMU's
     content, the stop time, the metrics asked and the axes (name -> component.parameter). A case's identity is
     this and its values: a change to any of them makes the old result stale, never silently reused."""
-    from . import cosim
-
     base = cosim.load(sweep.base)
     system, _, _ = cosim.load_system(base)
     h = hashlib.sha256()
@@ -204,8 +201,6 @@ def _rewrite_log(path: Path, rows) -> None:
 
 def write_table(sweep: Sweep, rows: list[dict], out_dir: Path) -> list[Path]:
     """``sweep.csv`` (and ``sweep.parquet`` if pyarrow is installed) and the summary plots."""
-    import csv
-
     cols = ["case"] + [a.name for a in sweep.axes] + list(sweep.metrics) + ["status", "error", "wall_time"]
     files = [out_dir / "sweep.csv"]
     with open(files[0], "w", newline="") as f:
@@ -219,8 +214,8 @@ def write_table(sweep: Sweep, rows: list[dict], out_dir: Path) -> list[Path]:
                 ]
             )
     try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        import pyarrow as pa  # optional: the parquet table only where pyarrow is installed
+        import pyarrow.parquet as pq  # optional: as above
 
         pq.write_table(pa.table({c: [r.get(c) for r in rows] for c in cols}), out_dir / "sweep.parquet")
         files.append(out_dir / "sweep.parquet")
@@ -231,11 +226,6 @@ def write_table(sweep: Sweep, rows: list[dict], out_dir: Path) -> list[Path]:
 
 
 def plots(sweep: Sweep, rows: list[dict], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from .report import pyplot
-
     plt = pyplot()
 
     ok = [r for r in rows if r["status"] == "ok"]

@@ -13,6 +13,8 @@ import sys
 from pathlib import Path
 
 from ..engine import toml_file
+from . import cosim
+from .paper_figures import pyplot
 from .tasks import run_tasks, scenario_payload
 from .tune import FAILED, Tuning, evaluate
 
@@ -143,8 +145,6 @@ class _Escape(BaseException):
 def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, payload=None) -> dict:
     """Tune; write the results into ``out_dir``; return the summary (``tuning.json``). ``payload``: the
     base scenario's ``scenario_payload`` where the caller has it already."""
-    from . import cosim
-
     out_dir = Path(out_dir)
     p = payload if payload is not None else scenario_payload(t.base)
     ctx = context(t, p)
@@ -208,7 +208,7 @@ def _first_error(rows: list[dict]) -> str:
 
 def _search(t: Tuning, pop: int, base_values: dict, generation):
     """Seeded differential evolution over the unit cube, ``generation`` evaluating each population."""
-    from scipy.optimize import differential_evolution
+    from scipy.optimize import differential_evolution  # lazy: scipy.optimize only when a search runs
 
     return differential_evolution(
         lambda x: FAILED,  # never called: the generations compute every score (a population at a time)
@@ -226,8 +226,6 @@ def _search(t: Tuning, pop: int, base_values: dict, generation):
 
 
 def convergence_plot(history: list[dict], path: Path) -> Path:
-    from .report import pyplot
-
     plt = pyplot()
     scores = [r["score"] if r.get("score") is not None else FAILED for r in history]
     best, b = [], math.inf

@@ -162,14 +162,14 @@ def _wk_routes(result) -> Metrics:
     the metrics use: ``tf2sos`` and ``zpk``, their largest difference relative to its largest value; ``rms``,
     the relative change of the W_k RMS the former way."""
     import numpy as np
-    from pneucosim.orchestrator.studies import metrics
+    from pneucosim.orchestrator.studies import metrics, wk_weighting
     from scipy import signal
 
     acc, t = result.signals["plant.zddot_s"], result.signals["time"]
     fs = 1.0 / (t[1] - t[0])
-    new = metrics.wk_filter(acc, fs)
+    new = wk_weighting.wk_filter(acc, fs)
     num = den = np.array([1.0])
-    for b, a in metrics.wk_sections():
+    for b, a in wk_weighting.wk_sections():
         num, den = np.polymul(num, np.trim_zeros(np.array(b), "f")), np.polymul(den, a)
     old = signal.sosfilt(signal.tf2sos(*signal.bilinear(num, den, fs)), acc)
     zpk = signal.sosfilt(signal.zpk2sos(*signal.bilinear_zpk(*signal.tf2zpk(num, den), fs)), acc)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from pneucosim import read_run, workflows
 from pneucosim.orchestrator.engine import recorder, scenario
-from pneucosim.orchestrator.studies import metrics, reference, report
+from pneucosim.orchestrator.studies import metrics, paper_figures, reference
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper-sine.toml"
@@ -114,11 +114,11 @@ def test_figures_draw_each_buckets_min_and_max():
     t = np.arange(n) * 1e-3
     y = np.sin(t)
     y[54_321], y[77_777] = 9.0, -9.0  # one-sample peaks
-    lines = report.decimated({"time": t, "plant.z_s": y, "plant.RSD": y})
+    lines = paper_figures.decimated({"time": t, "plant.z_s": y, "plant.RSD": y})
     tl, yl = lines["plant.z_s"]
-    assert len(tl) <= report.MAX_POINTS and np.all(np.diff(tl) >= 0)
+    assert len(tl) <= paper_figures.MAX_POINTS and np.all(np.diff(tl) >= 0)
     assert yl.max() == 9.0 and yl.min() == -9.0 and set(lines) == {"plant.z_s", "plant.RSD"}
-    short = report.decimated({"time": t[:100], "plant.z_s": y[:100]})
+    short = paper_figures.decimated({"time": t[:100], "plant.z_s": y[:100]})
     assert short["plant.z_s"][1] is not None and len(short["plant.z_s"][1]) == 100
 
 

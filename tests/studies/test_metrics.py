@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from pneucosim.orchestrator.studies import metrics
+from pneucosim.orchestrator.studies import metrics, wk_weighting
 
 # ISO 2631-1:1997 Table 3, W_k weighting factors x 1000 at one-third-octave centre frequencies
 WK_TABLE = {
@@ -44,15 +44,15 @@ def test_rms_of_a_sine():
 @pytest.mark.parametrize("f, factor", sorted(WK_TABLE.items()))
 def test_wk_gain_matches_iso_table(f, factor):
     # the table rounds to three digits and uses nominal (not exact) band centres: 1 % covers both
-    assert metrics.wk_gain(f)[0] * 1000 == pytest.approx(factor, rel=0.01)
+    assert wk_weighting.wk_gain(f)[0] * 1000 == pytest.approx(factor, rel=0.01)
 
 
 def test_wk_filter_weights_a_sine_by_its_gain():
     fs, f = 1000.0, 4.0
     t = np.arange(0, 20, 1 / fs)
-    y = metrics.wk_filter(np.sin(2 * math.pi * f * t), fs)
+    y = wk_weighting.wk_filter(np.sin(2 * math.pi * f * t), fs)
     steady = y[t > 5]
-    assert metrics.rms(steady) / (1 / math.sqrt(2)) == pytest.approx(metrics.wk_gain(f)[0], rel=0.01)
+    assert metrics.rms(steady) / (1 / math.sqrt(2)) == pytest.approx(wk_weighting.wk_gain(f)[0], rel=0.01)
 
 
 def test_settling_time_of_a_known_decay():

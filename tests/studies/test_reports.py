@@ -11,7 +11,16 @@ import numpy as np
 import pytest
 from pneucosim.fmus.numerics.integrators import substeps
 from pneucosim.orchestrator.engine import scenario
-from pneucosim.orchestrator.studies import compare, cosim, metrics, models, reference, report
+from pneucosim.orchestrator.studies import (
+    compare,
+    compare_claims,
+    cosim,
+    metric_labels,
+    metrics,
+    models,
+    reference,
+    report,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper-sine.toml"
@@ -19,21 +28,21 @@ PAPER = ROOT / "scenarios" / "paper-sine.toml"
 
 def test_every_metric_a_report_shows_has_a_label_and_a_unit():
     keys = set(metrics.NAMES) | {k for k, _ in compare.COLUMNS}
-    missing = sorted(k for k in keys if k not in metrics.METRICS)
-    assert not missing, f"no label and unit in metrics.METRICS: {missing}"
+    missing = sorted(k for k in keys if k not in metric_labels.METRICS)
+    assert not missing, f"no label and unit in metric_labels.METRICS: {missing}"
     for key in keys:
-        d = metrics.METRICS[key]
+        d = metric_labels.METRICS[key]
         assert d.label and d.short and d.unit, key
-    assert metrics.METRICS["rms_acceleration"].unit == "m/s²"
-    assert metrics.METRICS["settling_time"].unit == "s"
-    assert metrics.METRICS["max_abs_command"].unit == "V"
+    assert metric_labels.METRICS["rms_acceleration"].unit == "m/s²"
+    assert metric_labels.METRICS["settling_time"].unit == "s"
+    assert metric_labels.METRICS["max_abs_command"].unit == "V"
 
 
 def test_reduction_vs_passive_is_positive_where_lower():
-    assert metrics.reduction(0.5, 1.0) == pytest.approx(50.0)
-    assert metrics.reduction(1.2, 1.0) == pytest.approx(-20.0)
-    assert metrics.reduction(1.0, 0.0) is None and metrics.reduction(None, 1.0) is None
-    assert "positive means lower" in metrics.REDUCTION_RULE
+    assert metric_labels.reduction(0.5, 1.0) == pytest.approx(50.0)
+    assert metric_labels.reduction(1.2, 1.0) == pytest.approx(-20.0)
+    assert metric_labels.reduction(1.0, 0.0) is None and metric_labels.reduction(None, 1.0) is None
+    assert "positive means lower" in metric_labels.REDUCTION_RULE
 
 
 def test_a_settling_time_needs_the_hold_before_the_end():
@@ -80,7 +89,7 @@ def _comparison():
 def test_comparison_tables_carry_units_one_sign_convention_never_and_fractions():
     result = _comparison()
     block = compare.markdown_block(result)
-    assert metrics.REDUCTION_RULE in block
+    assert metric_labels.REDUCTION_RULE in block
     head = compare.table(result).splitlines()[0]
     titles = [c.strip() for c in head.strip("|").split("|")][1:]
     assert all(re.search(r"\[[^]]+\]$", c) for c in titles), titles
@@ -94,12 +103,14 @@ def test_comparison_tables_carry_units_one_sign_convention_never_and_fractions()
     assert cells["Back-PPF"][settle] == "1.36" and cells["Proposed (Table 2)"][settle] == "never"
     assert cells["Proposed (Table 2)"][ppf] == "40 (0.1 %)"
     claim = next(
-        r for r in compare.claims(result).splitlines() if r.startswith("| RMS body acceleration, proposed")
+        r
+        for r in compare_claims.claims(result).splitlines()
+        if r.startswith("| RMS body acceleration, proposed")
     )
     paper, ours = [c.strip() for c in claim.strip("|").split("|")][1:3]
     assert paper == "+70.6 % (lower than passive)"
     assert ours.startswith("-20.0 % (higher than passive)")
-    assert "positive where the RMS body acceleration is lower" in compare.claims(result)
+    assert "positive where the RMS body acceleration is lower" in compare_claims.claims(result)
 
 
 def _cells(text: str, key: str) -> list[str]:
@@ -114,7 +125,7 @@ def test_run_report_puts_the_passive_baseline_units_and_fractions_beside_the_run
     m = metrics.compute(result.signals)
     m["settling_time"] = 2.973  # the run's band entry 27 ms before its end: not settled
     text = report.run_report(result, m, tmp_path).read_text()
-    assert metrics.REDUCTION_RULE in text
+    assert metric_labels.REDUCTION_RULE in text
     assert "| metric | key in metrics.json | unit | this run | passive (monolithic reference) |" in text
     assert 'controller variant "passive", solved by the monolithic reference' in text
     passive = metrics.compute(reference.simulate(models.variant_scenario(sc, "passive")).signals)
