@@ -17,8 +17,6 @@ explicit method resolves with very short steps; ``Radau`` is available as the st
 
 from __future__ import annotations
 
-import mmap
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,12 +24,14 @@ from pathlib import Path
 import numpy as np
 
 from ...fmus.models import road  # noqa: F401 (reference.road: the road parameters, for callers)
+from ..engine import recorder
 from ..engine.cosimulation import strict_failure
 from ..engine.runfolder import write_json
 from ..engine.scenario import Scenario
 from . import limits as _limits
 from .closed_loop import ROLES, ClosedLoop, Stopped, build  # noqa: F401 (this module's interface)
 from .cosim import RunResult, versions
+from .reference_outputs import Outputs, Spill, output_blocks
 
 #: the integration methods (DOP853 is also the compiled kernels'; the others are scipy's ``solve_ivp``)
 METHODS = ("DOP853", "RK45", "LSODA", "Radau", "BDF")
@@ -106,8 +106,6 @@ def simulate(
     ``signals``, a dict); ``False``: not kept, ``signals`` is then a ``ResultsFile`` over ``results.csv``
     (empty without ``out_dir``); ``None`` (default): kept without ``out_dir``, and with it where they fit
     the recorder's memory limit (``recorder.MEMORY_LIMIT``), as a co-simulation's."""
-    from ..engine import recorder
-
     loop = loop if loop is not None else build(scenario)
     names = list(loop.record)
     limits = _limits.of(scenario.limits, loop.pp, loop.vp, loop.roles["plant"])
@@ -122,47 +120,42 @@ def simulate(
     # DOP853 writes it there) and comes back a block of rows at a time
     states = rows * len(loop.initial(scenario.start_time)) * 8
     spill = Spill(out_dir) if not keep and states > recorder.MEMORY_LIMIT else None
-    csv = None
-    try:
-        t_wall = time.perf_counter()
-        ts, Xs, error, integrator = _integrate(loop, scenario, tolerances, stop, max_steps, spill)
-        wall = time.perf_counter() - t_wall
-        if out_dir is not None:
-            csv = open(out_dir / "results.csv", "w")
-            csv.write(recorder.csv_header(names))
-        parts = {n: [] for n in ["time", *names]}
-        for block in output_blocks(loop, names, ts, Xs):
-            if csv is not None:
-                csv.write(recorder.csv_rows(np.column_stack([np.asarray(block[n], dtype=float)
-                                                             for n in ["time", *names]])))  # fmt: skip
-            counter.feed(block)
-            if observe is not None:
-                observe(block)
-            if keep:
-                for n, v in block.items():
-                    parts[n].append(v)
-            if spill is not None:
-                spill.release()
-        del Xs
-    finally:
-        if csv is not None:
-            csv.close()
-        if spill is not None:
-            spill.close()
-    if keep:
-        signals = {"time": np.concatenate(parts["time"]) if parts["time"] else np.asarray(ts)}
-        for name in names:
-            signals[name] = np.concatenate(parts[name]) if parts[name] else np.zeros(0)
-    elif out_dir is not None:
-        signals = recorder.ResultsFile(out_dir / "results.csv", names, len(ts))
-    else:
-        signals = {}
-    del parts
+    outputs = Outputs(names, out_dir, keep, (counter.feed, observe), spill)
+    ts, error, integrator, wall = _solve(loop, scenario, tolerances, stop, max_steps, outputs)
+    signals = outputs.signals(ts)
     found = counter.events()
     strict = strict_failure(found, scenario.strict)
     if strict and error is None:
         error = strict[0]
-    meta = {
+    meta = _metadata(scenario, loop, tolerances, integrator, wall, error, strict)
+    meta.update({"limits": limits.as_dict(), "events": found, "versions": versions()})
+    result = RunResult(scenario, signals, meta, out_dir, error is None, error)
+    if out_dir is not None:
+        write_json(out_dir / "metadata.json", meta)
+    return result
+
+
+def _solve(loop: ClosedLoop, scenario: Scenario, tolerances: Tolerances, stop, max_steps, outputs: Outputs):
+    """``(ts, error, integrator, wall time)`` of the solve (``_integrate``), its outputs fed to ``outputs`` a
+    block of rows at a time; ``outputs`` closed after, whatever happens."""
+    try:
+        t_wall = time.perf_counter()
+        ts, Xs, error, integrator = _integrate(loop, scenario, tolerances, stop, max_steps, outputs.spill)
+        wall = time.perf_counter() - t_wall
+        outputs.open()
+        for block in output_blocks(loop, outputs.names, ts, Xs):
+            outputs.feed(block)
+        del Xs
+    finally:
+        outputs.close()
+    return ts, error, integrator, wall
+
+
+def _metadata(scenario: Scenario, loop: ClosedLoop, tolerances: Tolerances, integrator: str, wall: float,
+              error: str | None, strict) -> dict:  # fmt: skip
+    """``metadata.json``'s scenario, reference and run of a solve (its limits, events and versions apart);
+    ``strict``: ``strict_failure``'s of its events."""
+    return {
         "scenario": {"name": scenario.name, "file": str(scenario.path)},
         "reference": {
             "method": tolerances.method,
@@ -181,57 +174,7 @@ def simulate(
             "wall_time": wall,
             **({"failed_on": strict[1]["event"]} if strict and error == strict[0] else {}),
         },
-        "limits": limits.as_dict(),
-        "events": found,
-        "versions": versions(),
     }
-    result = RunResult(scenario, signals, meta, out_dir, error is None, error)
-    if out_dir is not None:
-        write_json(out_dir / "metadata.json", meta)
-    return result
-
-
-class Spill:
-    """A file-backed array for the compiled DOP853's states: an unlinked temporary file in ``folder`` (the
-    system's temporary folder where None), mapped; ``release()`` lets the pages written so far go from this
-    process's memory (they stay in the file and come back when read), so a long solve's trajectory does not
-    sit in memory. Linux (``madvise``); elsewhere ``release`` does nothing."""
-
-    def __init__(self, folder=None):
-        self._file = tempfile.TemporaryFile(dir=folder, prefix=".reference-states-")
-        self._map = None
-
-    def array(self, rows: int, n: int) -> np.ndarray:
-        size = max(rows * n * 8, mmap.PAGESIZE)
-        self._file.truncate(size)
-        self._map = mmap.mmap(self._file.fileno(), size)
-        return np.frombuffer(self._map, dtype=float, count=rows * n).reshape(rows, n)
-
-    def release(self) -> None:
-        if self._map is not None and hasattr(self._map, "madvise") and hasattr(mmap, "MADV_DONTNEED"):
-            self._map.madvise(mmap.MADV_DONTNEED)
-
-    def close(self) -> None:
-        """Close the file (the mapping goes with the last array that views it)."""
-        self._map = None
-        self._file.close()
-
-
-#: output rows computed at once (each a dict of every output while its block is built)
-BLOCK_ROWS = 4096
-
-
-def output_blocks(loop: ClosedLoop, names, ts, Xs, rows: int = BLOCK_ROWS):
-    """The recorded outputs of the solution ``(ts, Xs)``, blocks of at most ``rows`` rows, each
-    ``{"time": array, name: array, ...}`` (an array as ``np.array`` makes it of the block's values)."""
-    counters = loop.iter_event_counters(ts, Xs)
-    for start in range(0, len(ts), rows):
-        end = min(len(ts), start + rows)
-        outs = [loop.outputs(ts[k], Xs[k], next(counters)) for k in range(start, end)]
-        block = {"time": np.asarray(ts[start:end])}
-        for name in names:
-            block[name] = np.array([r[name] for r in outs])
-        yield block
 
 
 def _with_step_limit(stop, max_steps: int | None, loop: ClosedLoop, native_solve: bool):
@@ -253,7 +196,7 @@ def _with_step_limit(stop, max_steps: int | None, loop: ClosedLoop, native_solve
 
 def _solve_ivp(loop: ClosedLoop, scenario: Scenario, X0, t_eval, tolerances: Tolerances):
     """scipy's ``solve_ivp`` over ``loop.rhs``: ``(ts, Xs, error)``."""
-    from scipy.integrate import solve_ivp
+    from scipy.integrate import solve_ivp  # lazy: scipy.integrate only where the compiled DOP853 is not used
 
     sol = solve_ivp(
         loop.rhs,
@@ -270,10 +213,8 @@ def _solve_ivp(loop: ClosedLoop, scenario: Scenario, X0, t_eval, tolerances: Tol
 
 def write_csv(path: Path, signals: dict, names) -> None:
     """A results CSV like the recorder's (the same writer)."""
-    from ..engine.recorder import csv_header, csv_rows
-
     cols = [signals["time"]] + [signals[n] for n in names]
     with open(path, "w") as f:
-        f.write(csv_header(names))
+        f.write(recorder.csv_header(names))
         if len(cols[0]):
-            f.write(csv_rows(np.column_stack([np.asarray(c, dtype=float) for c in cols])))
+            f.write(recorder.csv_rows(np.column_stack([np.asarray(c, dtype=float) for c in cols])))

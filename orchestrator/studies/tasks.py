@@ -9,16 +9,21 @@ import contextlib
 import hashlib
 import logging
 import os
+import re
 import signal
+import socket
 import tempfile
 from pathlib import Path
+
+from ..engine.errors import ScenarioError
+from ..engine.runfolder import remove_dead_extractions
+from ..engine.stop_signals import SIGNALS, checkpoint
+from ..engine.system import ssd_text
+from . import cosim
 
 
 def scenario_payload(path: Path) -> dict:
     """The scenario at ``path`` and its system, with the FMU files as bytes, self-contained for any worker."""
-    from ..engine.system import ssd_text
-    from . import cosim
-
     path = Path(path)
     base = cosim.load(path)
     system, mds, params = cosim.load_system(base)  # builds our FMUs if needed; checks everything once
@@ -50,8 +55,6 @@ def materialise(p: dict) -> Path:
             target.write_bytes(data)
             ssd = ssd.replace(f'source="{p["sources"][name]}"', f'source="{target.name}"')
         (folder / "system.ssd").write_text(ssd)
-        import re
-
         text = re.sub(r"(?m)^system\s*=.*$", 'system = "system.ssd"', p["scenario_text"])
         tmp = folder / f".{os.getpid()}.toml"
         tmp.write_text(text)
@@ -72,12 +75,10 @@ def _terminal_signals_blocked():
     restored, or taken by another thread of this process (either way the handler runs). The workers still
     end when this process closes the cluster (a message, then SIGKILL) and when it dies (the nanny's pipe
     closes)."""
-    from ..engine.stop_signals import SIGNALS
-
     if not hasattr(signal, "pthread_sigmask"):  # not POSIX: no process groups to share a Ctrl-C with
         yield
         return
-    from multiprocessing import resource_tracker
+    from multiprocessing import resource_tracker  # lazy: only where a local cluster starts
 
     old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
     # multiprocessing starts its resource tracker with the first worker process, and then unblocks SIGINT
@@ -108,11 +109,6 @@ class SchedulerLost(RuntimeError):
 def check_scheduler_answers(scheduler: str) -> None:
     """Refuse (``ScenarioError`` on ``--scheduler``, exit 2) an address where nothing listens, at once: a
     refused TCP connection says so without the Dask client's retries until its timeout."""
-    import re
-    import socket
-
-    from ..engine.errors import ScenarioError
-
     m = re.fullmatch(r"(?:(tcp|tls|ws|wss)://)?\[?([^\[\]]+?)\]?:(\d{1,5})", scheduler)
     if m is None:  # another scheme (ucx): left to the Dask client
         return
@@ -133,16 +129,14 @@ def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress)
 
     Raises ``SchedulerLost`` when the scheduler goes away meanwhile (no case is then recorded as failed for
     it), and ``stop_signals.Interrupted`` at the first safe point after a signal."""
-    import dask
-    from dask.distributed import Client, LocalCluster
+    import dask  # lazy: dask only where cases run (the payload and its materialisation need none)
+    from dask.distributed import Client, LocalCluster  # lazy: as above
 
     cluster = None
     if scheduler:
         try:
             client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
         except (OSError, TimeoutError) as exc:
-            from ..engine.errors import ScenarioError
-
             raise ScenarioError(
                 "--scheduler", [f"{scheduler!r}: no Dask scheduler answers there ({exc})"]
             ) from exc
@@ -168,8 +162,6 @@ def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress)
         _close_quietly(client, cluster)
         if cluster is not None:
             # workers stopped in the middle of a case could not clean up: their processes are gone now
-            from ..engine.runfolder import remove_dead_extractions
-
             remove_dead_extractions()
 
 
@@ -195,7 +187,7 @@ def _close_quietly(client, cluster) -> None:
 def _connection_lost(client, exc: BaseException) -> bool:
     """Whether ``exc``, raised by a call to the client or by a task's result, means the scheduler is gone
     (the client reconnecting or closed, a closed comm, futures cancelled with the connection)."""
-    from distributed.comm import CommClosedError
+    from distributed.comm import CommClosedError  # lazy: as dask in run_tasks
 
     if isinstance(exc, CommClosedError) or "scheduler-connection-lost" in str(exc):
         return True
@@ -217,9 +209,7 @@ def _gather_rows(client, todo: list, p: dict, progress, task: tuple, scheduler=N
     0.1 s poll) or the loss of the scheduler ends the loop: neither is the fault of a case, so no row is
     yielded for the cases that were running then.
     """
-    from dask.distributed import KilledWorker, wait
-
-    from ..engine.stop_signals import checkpoint
+    from dask.distributed import KilledWorker  # lazy: as in run_tasks
 
     state = {"remote": None}
 
@@ -244,13 +234,7 @@ def _gather_rows(client, todo: list, p: dict, progress, task: tuple, scheduler=N
     while waiting or running:
         checkpoint()  # at least every 0.1 s: a signal is seen at once (stop_signals.STOP)
         try:
-            slots = max(1, sum(client.nthreads().values()))
-            while waiting and len(running) < slots:
-                submit(*waiting.pop())
-            try:
-                wait(list(running), timeout=0.1, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                pass
+            _hand_out(client, waiting, running, submit)
         except Exception as exc:
             cluster_failed(exc)
             raise
@@ -263,12 +247,30 @@ def _gather_rows(client, todo: list, p: dict, progress, task: tuple, scheduler=N
                 if not isinstance(exc, KilledWorker) and attempt < LOST_CASE_RETRIES:
                     waiting.append((case, attempt + 1))
                     continue
-                row = {"case": case["case"], **case["values"], "status": "failed"}
-                row["error"] = (
-                    f"worker process died: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
-                )
-                row["wall_time"] = None
+                row = _failed_row(case, exc)
             finished += 1
             yield row
             if progress:
                 progress(finished, len(todo))
+
+
+def _hand_out(client, waiting: list, running: dict, submit) -> None:
+    """Submit cases of ``waiting`` (from its end) while the cluster has a worker thread free for each, then
+    wait at most 0.1 s for the first of ``running`` to end."""
+    from dask.distributed import wait  # lazy: as in run_tasks
+
+    slots = max(1, sum(client.nthreads().values()))
+    while waiting and len(running) < slots:
+        submit(*waiting.pop())
+    try:
+        wait(list(running), timeout=0.1, return_when="FIRST_COMPLETED")
+    except TimeoutError:
+        pass
+
+
+def _failed_row(case: dict, exc: BaseException) -> dict:
+    """The row of a case whose worker died under it (``KilledWorker``) or that was lost too often."""
+    row = {"case": case["case"], **case["values"], "status": "failed"}
+    row["error"] = f"worker process died: {type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+    row["wall_time"] = None
+    return row

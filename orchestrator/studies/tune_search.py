@@ -1,7 +1,7 @@
-"""The search of ``pneucosim tune`` (``tune.py`` defines the spec, the evaluation and the score): seeded
-differential evolution proposing candidates, a population at a time evaluated as Dask tasks, every finished
-evaluation appended to ``evaluations.jsonl`` and read back instead of run again when the same tuning is
-re-run into the same folder; at the end ``tuning.json``, ``convergence.png`` and ``tuned.toml``."""
+"""The search of ``pneucosim tune`` (``tune.py`` defines the spec, ``tune_score.py`` the evaluation and the
+score): seeded differential evolution proposing candidates, a population at a time evaluated as Dask tasks,
+every finished evaluation appended to ``evaluations.jsonl`` and read back instead of run again when the same
+tuning is re-run into the same folder; at the end ``tuning.json``, ``convergence.png`` and ``tuned.toml``."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ from ..engine import toml_file
 from . import cosim
 from .paper_figures import pyplot
 from .tasks import run_tasks, scenario_payload
-from .tune import FAILED, Tuning, evaluate
+from .tune import Tuning
+from .tune_score import FAILED, evaluate
 
 LOG = "evaluations.jsonl"
 

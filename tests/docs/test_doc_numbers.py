@@ -241,15 +241,15 @@ def _vs_ref(name, **changes):
 
 @functools.cache
 def _evaluated(name: str) -> Metrics:
-    """A shipped scenario judged as ``pneucosim tune`` judges a candidate (``tune.evaluate``, default settings):
+    """A shipped scenario judged as ``pneucosim tune`` judges a candidate (``tune_score.evaluate``, default settings):
     ``score``, ``penalties`` and each run's metrics, ``evaluated("paper-sine-tuned").runs["reference"].adaptation``
     (runs: ``cosim h=0.001``, ``cosim h=0.00025``, ``reference``)."""
     import json
 
-    from pneucosim.orchestrator.studies import tasks, tune
+    from pneucosim.orchestrator.studies import tasks, tune, tune_score
 
     path = ROOT / "scenarios" / f"{name}.toml"
-    row = tune.evaluate(tasks.scenario_payload(path), {"case": 0, "values": {}}, tune.Tuning(path, ()))
+    row = tune_score.evaluate(tasks.scenario_payload(path), {"case": 0, "values": {}}, tune.Tuning(path, ()))
     return json.loads(json.dumps(row), object_hook=Metrics)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from pneucosim.orchestrator.cli import main
 from pneucosim.orchestrator.engine.errors import ScenarioError
-from pneucosim.orchestrator.studies import tune
+from pneucosim.orchestrator.studies import tune, tune_score
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "scenarios" / "paper-sine.toml"
@@ -74,19 +74,22 @@ def _runs(rms, rtf=0.5, rsd=0.5, guard=0.0, ppf=0, adaptation=0.5):
 
 def test_the_robust_score_is_the_worst_run_plus_penalties():
     t = tune.Tuning(PAPER, ())
-    assert tune.score(t, _runs([0.2, 0.201, 0.199]))[0] == 0.201  # within the 3 % spread: no penalty
-    s, pen = tune.score(t, _runs([0.2, 0.2, 0.25]))  # the reference 25 % off: coupling error, penalised
+    assert tune_score.score(t, _runs([0.2, 0.201, 0.199]))[0] == 0.201  # within the 3 % spread: no penalty
+    s, pen = tune_score.score(t, _runs([0.2, 0.2, 0.25]))  # the reference 25 % off: coupling error, penalised
     assert pen["spread"] == pytest.approx(0.22) and s == pytest.approx(0.25 + 2.2)
-    s, pen = tune.score(t, _runs([0.2, 0.2, 0.2], rtf=1.1, guard=0.15))
+    s, pen = tune_score.score(t, _runs([0.2, 0.2, 0.2], rtf=1.1, guard=0.15))
     assert pen["rtf"] == pytest.approx(0.3) and pen["guard"] == pytest.approx(0.3)
-    assert tune.score(t, _runs([0.2, 0.2, 0.2], ppf=3))[1]["ppf"] == 3.0
+    assert tune_score.score(t, _runs([0.2, 0.2, 0.2], ppf=3))[1]["ppf"] == 3.0
     # a frozen adaptation (|theta_G| moved 1 % where 5 % is asked) is penalised in every run
-    s, pen = tune.score(t, _runs([0.2, 0.2, 0.2], adaptation=0.01))
+    s, pen = tune_score.score(t, _runs([0.2, 0.2, 0.2], adaptation=0.01))
     assert pen["adaptation"] == pytest.approx(0.12) and s == pytest.approx(0.2 + 1.2)
-    assert tune.score(tune.Tuning(PAPER, (), min_adaptation=0.0), _runs([0.2] * 3, adaptation=0.0))[0] == 0.2
+    assert (
+        tune_score.score(tune.Tuning(PAPER, (), min_adaptation=0.0), _runs([0.2] * 3, adaptation=0.0))[0]
+        == 0.2
+    )
     failed = _runs([0.2, 0.2, 0.2])
     failed["run1"]["complete"] = False
-    assert tune.score(t, failed)[0] == tune.FAILED
+    assert tune_score.score(t, failed)[0] == tune_score.FAILED
 
 
 def test_a_tuning_file_needs_only_its_base_and_parameters(tmp_path):
