@@ -44,7 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import doc_tables
+from ...fmus.models import plant, valve
+from . import closed_loop, cosim, doc_tables
 
 ROOT = Path(__file__).resolve().parents[2]
 PAGE = "docs/tuning.md"
@@ -73,14 +74,10 @@ RECORD = (
 
 
 def _scenario(name: str, root: Path = ROOT):
-    from . import cosim
-
     return cosim.load(root / "scenarios" / f"{name}.toml")
 
 
 def _run(sc, changes: dict, stop_time: float):
-    from . import cosim
-
     params = {k: dict(v) for k, v in sc.parameters.items()}
     params.setdefault("controller", {}).update(changes)
     s = sc.with_changes(parameters=params, record=RECORD, stop_time=stop_time)
@@ -96,8 +93,6 @@ def _rms(x) -> float:
 
 
 def _gains(sc):
-    from . import closed_loop
-
     return closed_loop.build(sc).g
 
 
@@ -151,10 +146,7 @@ def start(name: str = "paper-sine", root: Path = ROOT) -> dict:
     ``u_L``), ``"at u_L"`` (spool at ``sat(DZ(u_L))``) and ``"valve shut"``, each with ``voltage`` [V], ``flow`` (at t = 0)
     [kg/s], ``a0`` [m/s²], ``t0`` (the body acceleration first zero) [s], ``integral`` (∫_0^t0 a² dt
     [m²/s³]) and ``cost`` (``sqrt(integral / T)``, T the scenario's stop time) [m/s²]."""
-    from scipy.integrate import solve_ivp
-
-    from ...fmus.models import plant, valve
-    from . import closed_loop
+    from scipy.integrate import solve_ivp  # lazy: scipy.integrate only for the start study
 
     sc = _scenario(name, root)
     loop = closed_loop.build(sc)

@@ -15,6 +15,9 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from . import cosim, metrics, reference
+from .compare import AGREEMENT_LIMIT
+
 BLOCK = re.compile(r"(<!-- agreement:begin -->\n).*?(<!-- agreement:end -->)", re.S)
 
 
@@ -24,8 +27,6 @@ def shipped(root: Path) -> list[Path]:
 
 def measure(path: Path) -> dict:
     """One scenario: its master configuration, co-simulation and reference RMS body acceleration."""
-    from . import cosim, metrics, reference
-
     sc = cosim.load(path)
     co, ref = cosim.simulate(sc), reference.simulate(sc)
     row = {"scenario": path.stem, "step": sc.step, "extrapolation": sc.extrapolation}
@@ -36,8 +37,6 @@ def measure(path: Path) -> dict:
 
 
 def table(rows: list[dict]) -> str:
-    from .compare import AGREEMENT_LIMIT
-
     lines = [
         "| scenario | master | reference [m/s²] | co-simulation [m/s²] | co-simulation vs reference |",
         "|---|---|---|---|---|",

@@ -11,6 +11,7 @@ from ... import controller as ctl
 from ...controller import core
 from ...fmus.models import plant, road, valve
 from ...fmus.numerics import native
+from ...fmus.numerics.native import dop853_tableau as dop
 from ..engine.errors import ScenarioError
 from ..engine.scenario import Scenario
 from ..engine.stop_signals import STOP, checkpoint
@@ -92,8 +93,6 @@ class ClosedLoop:
         ends it early (polled every 64 steps), with an error that says so. ``out``: the array the states are
         written into (``len(t_eval)`` rows, C order; default a new one); ``release()`` is called every
         ``RELEASE_POLLS`` polls (what a file-backed ``out`` uses to let written pages go)."""
-        from ...fmus.numerics.native import dop853_tableau as dop
-
         _, code, parr, varr, garr = self._native
         lib = native.library()
         n, t_eval = len(X0), np.ascontiguousarray(t_eval, dtype=float)

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import re
 
+from ...fmus.numerics import native
 from ..engine import cosimulation as engine
-from ..engine import domain
+from ..engine import domain, loading
 from ..engine import scenario as scenario_file
 from ..engine.cosimulation import RunResult
 from ..engine.errors import ScenarioError
@@ -32,7 +33,7 @@ KERNEL_LINE = re.compile(r": kernels (.+)$|: native FMU \((.+)\)$")
 
 def prepare_fmus(system: SystemDescription) -> list:
     """Build pneucosim's own FMUs, pythonfmu or native, if the system uses them and they are missing or stale."""
-    from ...fmus.wrappers import builder, native_build
+    from ...fmus.wrappers import builder, native_build  # lazy: the builders (50 ms) only where FMUs are built
 
     folders = {c.source.parent for c in system.components}
     if native_build.DEFAULT_OUT.resolve() in folders:
@@ -66,7 +67,7 @@ class PneucosimDomain(domain.Domain):
         return _limits.events(signals, limits)
 
     def system_hint(self):
-        from ...fmus.wrappers import builder
+        from ...fmus.wrappers import builder  # lazy: as in prepare_fmus
 
         shipped = builder.DEFAULT_OUT.parent.parent / "scenarios" / "paper-loop.ssd"
         return f' (the shipped one: system = "{shipped}")' if shipped.is_file() else ""
@@ -84,14 +85,12 @@ class PneucosimDomain(domain.Domain):
         return {"kernels": kernels} if kernels else {}
 
     def versions(self):
-        import scipy
-
-        from ...fmus.numerics import native
+        import scipy  # lazy: its version only, read when a run writes its metadata
 
         # this process's model kernels (the reference, in-process runs); each FMU loads those it bundles
         out = {"scipy": scipy.__version__, "kernels": native.describe()}
         try:
-            from importlib.metadata import version
+            from importlib.metadata import version  # lazy: 15 ms, for a run's metadata only
 
             out["pneucosim"] = version("pneucosim")
             out["pythonfmu"] = version("pythonfmu")
@@ -142,11 +141,9 @@ def check_scenario(path, *, build: bool = True):
     """``(scenario, system, model descriptions, parameters)`` of the scenario file at ``path``, every problem
     of the file and against its FMUs listed at once (``engine.loading.check_scenario``); ``build``: the
     FMUs built first."""
-    from ..engine.loading import check_scenario as check
-
     if build:
         _prepare_file(path)
-    return check(path, domain=DOMAIN)
+    return loading.check_scenario(path, domain=DOMAIN)
 
 
 def simulate(scenario: Scenario, *, build: bool = True, **kwargs) -> RunResult:

@@ -15,6 +15,8 @@ import re
 import sys
 from pathlib import Path
 
+from . import cosim, regress
+
 ROOT = Path(__file__).resolve().parents[2]
 
 #: name -> (page, scenario file, steps [s] or None for its [regress], horizon [s] or None, study)
@@ -41,8 +43,6 @@ def block(name: str, prefix: str = "regress:") -> re.Pattern:
 
 def measure(name: str, root: Path = ROOT) -> str:
     """The table of ``TABLES[name]``, measured now."""
-    from . import cosim, regress
-
     _, path, steps, horizon, study = TABLES[name]
     sc = cosim.load(root / "scenarios" / path)
     settings = regress.settings(sc)

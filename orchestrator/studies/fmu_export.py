@@ -31,7 +31,7 @@ class ExportError(RuntimeError):
 
 def native_sources(system, mds: dict) -> dict[str, Path]:
     """Component name -> the FMU to embed: the native build of pneucosim's own FMUs, any other as it is."""
-    from ...fmus.wrappers import builder, layout, native_build
+    from ...fmus.wrappers import builder, layout, native_build  # lazy: the builders only where one exports
 
     ours = builder.DEFAULT_OUT.resolve()
     native = None
@@ -68,7 +68,7 @@ def _text(value) -> str:
 def export(sc: Scenario, out: Path) -> tuple[Path, list[str]]:
     """Write ``sc``'s system as one container FMU at ``out``: its path, and the components still needing Python."""
     try:
-        from fmu_manipulation_toolbox.assembly import AssemblyNode
+        from fmu_manipulation_toolbox.assembly import AssemblyNode  # optional: the [export] extra
     except ImportError as exc:
         raise ExportError(
             "export-fmu needs fmu-manipulation-toolbox: pip install 'pneucosim[export]' (or fmu-manipulation-toolbox)"

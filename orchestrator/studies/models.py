@@ -13,7 +13,7 @@ from ...fmus.models.plant import PlantParams
 from ...fmus.models.road import RoadParams
 from ...fmus.models.valve import ValveParams
 from ...fmus.numerics.validation import ParameterError
-from ..engine import domain
+from ..engine import archive, domain
 from ..engine.errors import ScenarioError
 from ..engine.system import read_system
 
@@ -105,9 +105,7 @@ def model_of(component) -> str:
     otherwise (a study's copy, ``plant.fmu``) is asked its model description's ``modelName``, where it is."""
     if component.source.stem in PARAMS or not component.source.is_file():
         return component.source.stem
-    from ..engine.archive import check_archive
-
-    return check_archive(component.source).modelName
+    return archive.check_archive(component.source).modelName
 
 
 def components(scenario) -> tuple:

@@ -63,7 +63,7 @@ def _write_if_changed(path: Path, data: bytes) -> bool:
 
 
 def read(folder: Path, name: str) -> tuple[dict, dict]:
-    from fmpy.util import read_csv
+    from fmpy.util import read_csv  # lazy: fmpy (80 ms) only where a baseline is read back, not written
 
     data = read_csv(folder / f"{name}-reference.csv")
     signals = {n: np.asarray(data[n]) for n in data.dtype.names}

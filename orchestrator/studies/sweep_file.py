@@ -15,6 +15,7 @@ from ..engine import toml_file
 from ..engine.errors import ScenarioError
 from ..engine.stop_signals import checkpoint
 from ..engine.toml_file import Rule, integer, key, one_of, read_settings, unknown_keys
+from . import metrics as _m
 
 MODES = ("grid", "monte-carlo", "both")
 #: the most cases a sweep file may make (grid points x samples): listing them takes a few seconds and about
@@ -131,8 +132,6 @@ def _top_level(data: dict, path: Path, problems: list) -> dict:
 
 
 def _metrics(data: dict, problems: list) -> list:
-    from . import metrics as _m
-
     mets = data.get("metrics", list(_METRICS))
     if not isinstance(mets, list) or not mets or not all(isinstance(m, str) for m in mets):
         problems.append(f"metrics = {mets!r}: must be a non-empty list of metric names")
