@@ -26,7 +26,7 @@ import math
 from ..numerics.validation import FAULT_CODES, InputError, ParameterError, StateError
 from . import units
 
-try:  # inside an FMU: the pythonfmu runtime bundled with this very FMU, under its package (see builder.py)
+try:  # inside an FMU: the pythonfmu runtime bundled with this very FMU, under its package (see staging.py)
     from ... import _pythonfmu as _runtime
     from ..._pythonfmu.enums import Fmi2Status
 except ImportError:  # read from an installed pneucosim, outside any FMU

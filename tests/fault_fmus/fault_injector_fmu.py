@@ -46,7 +46,7 @@ class FaultInjector(Fmi2Slave):
 
 
 # pythonfmu's loader re-runs this module at every fmi2Instantiate and then drops one reference too many to its
-# namespace; one reference per run, held by nothing, keeps the count at or above its holders (fmus/wrappers/builder.py)
+# namespace; one reference per run, held by nothing, keeps the count at or above its holders (fmus/wrappers/staging.py)
 import ctypes  # noqa: E402
 
 ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))

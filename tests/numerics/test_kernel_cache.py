@@ -82,7 +82,7 @@ def _cli(*args: str, env: dict, timeout: float = 300) -> subprocess.CompletedPro
 def _exports_every_symbol(lib: Path, tmp: Path) -> bool:
     """Loaded in a child process (a bad library must not take this one down)."""
     proc = subprocess.run(
-        [sys.executable, "-c", native._CHECK_SYMBOLS, str(lib), *native.SYMBOLS],
+        [sys.executable, "-c", native.cache._CHECK_SYMBOLS, str(lib), *native.SYMBOLS],
         capture_output=True,
         text=True,
     )
@@ -230,7 +230,9 @@ def test_concurrent_compiles_give_one_verified_library(tmp_path):
     """Four processes compile into one empty cache at once: one compiles (under the cache's lock), the
     others find its library; no warning, no temporary file left, and the library verifies."""
     folder = tmp_path / "k"
-    code = "import sys; from pneucosim.fmus.numerics import native; print(native.compile_library(sys.argv[1]))"
+    code = (
+        "import sys; from pneucosim.fmus.numerics import native; print(native.compile_library(sys.argv[1]))"
+    )
     procs = [
         subprocess.Popen(
             [sys.executable, "-c", code, str(folder)],

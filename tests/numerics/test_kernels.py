@@ -307,7 +307,7 @@ def test_a_build_without_a_c_compiler_says_so_and_strict_fails(tmp_path):
     import zipfile
 
     names = zipfile.ZipFile(tmp_path / "fmus" / "PneumaticQuarterCar.fmu").namelist()
-    assert not [n for n in names if "/fmus/numerics/native/" in n and n.endswith(native.SUFFIX)]
+    assert not [n for n in names if "/fmus/numerics/native/" in n and n.endswith(native.cache.SUFFIX)]
     proc = subprocess.run(
         [sys.executable, "-m", "pneucosim.orchestrator.cli", "build", "--strict", "--out", str(tmp_path / "s")],
         capture_output=True, text=True, env=env, timeout=300,
