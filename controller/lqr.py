@@ -86,7 +86,7 @@ def rhs(t: float, x, y, g: ControllerGains) -> list[float]:
 def linearised(g: ControllerGains):
     """``(A, B, c_a)`` of the linearised plant above (without ``d_6``): ``ddot = A d + B v``, body
     acceleration ``c_a . d``."""
-    import numpy as np
+    import numpy as np  # lazy: the controller FMU bundles this module and ships without numpy
 
     m, mu = g.m_s0, g.m_u
     acc = [-g.k_s / m, -g.c_a / m, g.k_s / m, g.c_a / m, 1.0]
@@ -107,8 +107,8 @@ def linearised(g: ControllerGains):
 def design(g: ControllerGains | None = None, weights: dict = WEIGHTS) -> tuple:
     """The gains ``(lqr_k1, ..., lqr_k6)`` minimising ``J`` for ``weights`` (``g``: the nominal model, default
     the defaults): ``v = k . d`` (``k = -K``)."""
-    import numpy as np
-    from scipy.linalg import solve_continuous_are
+    import numpy as np  # lazy: as in linearised
+    from scipy.linalg import solve_continuous_are  # lazy: scipy only when LQR gains are designed
 
     g = g if g is not None else ControllerGains()
     A5, B5, acc5 = linearised(g)

@@ -16,6 +16,7 @@ fails where the committed one differs. Regenerate with ``python -m pneucosim.fmu
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,8 +66,6 @@ _RULE_KINDS["choice"] = "PNC_RULE_CHOICE"
 
 def wrapper_class(model: str) -> type:
     """The pythonfmu class of ``model`` (imports pythonfmu)."""
-    import importlib
-
     module = importlib.import_module(f"{__package__}.{MODELS[model][1]}")
     return getattr(module, model)
 

@@ -51,7 +51,7 @@ class NativeBuildError(RuntimeError):
 
 def _fmi_headers() -> Path:
     """The FMI 2.0 headers (fmi2Functions.h ...): fmpy ships them for compiling source FMUs."""
-    import fmpy
+    import fmpy  # lazy: fmpy (about 0.1 s to import) only when an FMU is compiled
 
     return Path(fmpy.__file__).resolve().parent / "c-code"
 

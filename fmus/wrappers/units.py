@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+from xml.etree.ElementTree import Element, SubElement
 
 #: unit -> (SI base-unit exponents, factor): the value in SI base units is ``factor * value``
 UNITS = {
@@ -61,8 +62,6 @@ def unit_of(name: str, description: str) -> str:
 
 def add_to(root) -> None:
     """Give every Real of the model description ``root`` its ``unit`` and add the ``UnitDefinitions``."""
-    from xml.etree.ElementTree import Element, SubElement
-
     used = []
     for v in root.iter("ScalarVariable"):
         real = v.find("Real")
