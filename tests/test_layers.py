@@ -248,3 +248,42 @@ def test_the_tests_mirror_the_floors():
     folders = {p.parent.name for p in (ROOT / "tests").glob("*/test_*.py")}
     assert folders <= set(FLOORS) | {"docs", "hosts"}, folders - set(FLOORS) - {"docs", "hosts"}
     assert sorted(p.name for p in (ROOT / "tests").glob("test_*.py")) == ["test_layers.py"]
+
+
+# ---- sizes and imports inside functions ---------------------------------------------------------------
+#: modules that may be longer than MAX_MODULE_LINES, and why
+LONG_MODULES = {
+    "fmus/numerics/native/dop853_tableau.py": "the DOP853 coefficients: a table of constants, not logic",
+}
+MAX_MODULE_LINES, MAX_FUNCTION_LINES = 300, 60
+
+
+@pytest.mark.parametrize("module", sorted(FLOOR_OF))
+def test_no_module_or_function_is_too_long_to_read(module):
+    text = (ROOT / module).read_text()
+    if module not in LONG_MODULES:
+        assert text.count("\n") <= MAX_MODULE_LINES, f"{module}: {text.count(chr(10))} lines"
+    long = [
+        f"{f.name} ({f.end_lineno - f.lineno + 1} lines)"
+        for f in ast.walk(ast.parse(text))
+        if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+        and f.end_lineno - f.lineno + 1 > MAX_FUNCTION_LINES
+    ]
+    assert not long, f"{module}: {long}"
+
+
+@pytest.mark.parametrize("module", sorted(FLOOR_OF))
+def test_every_import_inside_a_function_says_why(module):
+    """An import inside a function is a choice (a heavy module not needed on every path, the command line's
+    light start, a module an FMU must not load): a comment on its line, or just above it, says which."""
+    lines = (ROOT / module).read_text().splitlines()
+    silent = [
+        f"{node.lineno}: {lines[node.lineno - 1].strip()}"
+        for f in ast.walk(ast.parse("\n".join(lines)))
+        if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+        for node in ast.walk(f)
+        if isinstance(node, (ast.Import, ast.ImportFrom))
+        and "#" not in lines[node.lineno - 1]
+        and not lines[node.lineno - 2].strip().startswith("#")
+    ]
+    assert not silent, f"{module}: {silent}"
