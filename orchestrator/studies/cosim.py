@@ -6,7 +6,7 @@ recorder (``counter_events.py``), and the build of its FMUs run before (``prepar
 nothing).
 
 ``load``, ``load_system``, ``check_scenario`` and ``simulate`` are the engine's with that domain, the FMUs
-built first (``build``); ``RunResult``, ``Cosimulation`` and ``make_algorithm`` are the engine's own.
+built first (``build``); ``RunResult`` is the engine's own.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from ..engine import domain, loading
 from ..engine import scenario as scenario_file
 from ..engine.cosimulation import RunResult
 from ..engine.errors import ScenarioError
-from ..engine.execution import Cosimulation, make_algorithm  # noqa: F401 (this module's interface)
 from ..engine.scenario import Scenario
 from ..engine.system import SystemDescription, read_system
 from . import limits as _limits
