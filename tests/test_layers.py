@@ -287,3 +287,41 @@ def test_every_import_inside_a_function_says_why(module):
         and not lines[node.lineno - 2].strip().startswith("#")
     ]
     assert not silent, f"{module}: {silent}"
+
+
+def _c_functions(text: str) -> list[tuple[str, int]]:
+    """``(head, lines)`` of every C function definition of ``text`` (a brace at depth 0 after a head)."""
+    lines, out, depth, start = text.splitlines(), [], 0, None
+    for i, line in enumerate(lines):
+        before = depth
+        depth += line.count("{") - line.count("}")
+        if before == 0 and depth > 0:
+            start = i
+            while (
+                start
+                and lines[start - 1].strip()
+                and not lines[start - 1].rstrip().endswith((";", "}", "*/"))
+            ):
+                start -= 1
+        elif before > 0 and depth == 0 and start is not None:
+            if "(" in lines[start] and "=" not in lines[start].split("(")[0]:
+                out.append((lines[start].strip(), i - start + 1))
+            start = None
+    return out
+
+
+C_SOURCES = sorted(p.relative_to(ROOT).as_posix() for ext in ("*.c", "*.h") for p in (ROOT / "fmus").rglob(ext)
+                   if "build" not in p.parts)  # fmt: skip
+
+
+@pytest.mark.parametrize("source", C_SOURCES)
+def test_no_c_source_or_function_is_too_long_to_read(source):
+    text = (ROOT / source).read_text()
+    assert text.count("\n") <= MAX_MODULE_LINES, f"{source}: {text.count(chr(10))} lines"
+    long = [f"{head[:60]} ({n} lines)" for head, n in _c_functions(text) if n > MAX_FUNCTION_LINES]
+    assert not long, f"{source}: {long}"
+
+
+def test_the_c_function_reader_finds_the_kernels():
+    functions = dict(_c_functions((ROOT / "fmus/numerics/native/kernels_reference.c").read_text()))
+    assert any(head.startswith("int pnc_reference_dop853(") for head in functions), list(functions)

@@ -62,6 +62,7 @@ _NATIVE = (
     "fmus/numerics/native/__init__.py",
     "fmus/numerics/native/cache.py",
     "fmus/numerics/native/kernels.c",
+    *(f"fmus/numerics/native/kernels_{part}.c" for part in ("laws", "controller", "plant", "reference")),
     "fmus/numerics/native/layout.h",
 )
 FMUS = (

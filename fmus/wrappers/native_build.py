@@ -29,15 +29,19 @@ from xml.dom.minidom import parseString
 from xml.etree.ElementTree import SubElement, tostring
 
 from ..numerics import native
+from ..numerics.native import cache as native_cache
 from . import documentation, layout
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE.parent / "build" / "native"
 #: the files of ``sources/``: the FMI entry points (``fmu.c``, beside this module) and the model kernels they
-#: include (``fmus/numerics/native/``); ``model.h`` is written per FMU
+#: include (``fmus/numerics/native/``: kernels.c and its parts, road_iso.c, layout.h); ``model.h`` is written per FMU
+#: the parts ``fmu.c`` includes, in its order (one translation unit, as the model description's SourceFiles say)
+FMU_PARTS = tuple(HERE / f"fmu_{part}.c" for part in ("log", "models", "controller", "lifecycle", "access"))
 SOURCES = {
-    "fmu.c": HERE / "fmu.c",
-    **{name: native.HERE / name for name in ("kernels.c", "road_iso.c", "layout.h")},
+    **{path.name: path for path in (HERE / "fmu.c", *FMU_PARTS)},
+    **{path.name: path for path in (native_cache.SOURCE, *native_cache.PARTS)},
+    **{name: native.HERE / name for name in ("road_iso.c", "layout.h")},
 }
 CFLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fno-fast-math", "-fvisibility=hidden", "-shared")
 MINGW = "x86_64-w64-mingw32-gcc"

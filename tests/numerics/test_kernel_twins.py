@@ -17,6 +17,8 @@ from pneucosim.fmus.numerics import native
 
 ROOT = Path(__file__).resolve().parents[2]
 KERNELS_C = ROOT / "fmus" / "numerics" / "native" / "kernels.c"
+#: kernels.c and the parts it includes: one translation unit
+KERNELS_SOURCES = sorted(KERNELS_C.parent.glob("kernels*.c"))
 PACKAGE = sorted(
     p
     for d in ("api", "fmus", "controller", "orchestrator")
@@ -56,7 +58,7 @@ def _twins() -> dict[str, list[str]]:
 
 def _defined_in_c() -> set[str]:
     """The functions ``kernels.c`` defines with external linkage (what the library exports)."""
-    return set(re.findall(r"^(?:int|void|double)\s+(pnc_\w+)\s*\(", KERNELS_C.read_text(), re.M))
+    return set(re.findall(r"^(?:int|void|double)\s+(pnc_\w+)\s*\(", _kernels_text(), re.M))
 
 
 def _library():
@@ -64,6 +66,16 @@ def _library():
         return native.load_verified()[0]
     except native.KernelError as exc:
         pytest.skip(f"the kernels cannot be built here: {exc}")
+
+
+def _kernels_text() -> str:
+    return "\n".join(p.read_text() for p in KERNELS_SOURCES)
+
+
+def test_kernels_c_includes_each_of_its_parts_once():
+    includes = re.findall(r'^#include "(kernels_\w+\.c)"', KERNELS_C.read_text(), re.M)
+    assert sorted(includes) == sorted(p.name for p in KERNELS_SOURCES if p != KERNELS_C)
+    assert len(set(includes)) == len(includes)
 
 
 def test_the_loader_declares_what_kernels_c_defines():
@@ -95,6 +107,6 @@ def test_the_callers_listed_elsewhere_exist(kernel):
 
 
 def test_the_python_modules_kernels_c_names_exist():
-    named = set(re.findall(r"\b((?:api|fmus|controller|orchestrator)/[\w/]*\w\.py)\b", KERNELS_C.read_text()))
+    named = set(re.findall(r"\b((?:api|fmus|controller|orchestrator)/[\w/]*\w\.py)\b", _kernels_text()))
     assert named
     assert not sorted(m for m in named if not (ROOT / m).is_file())

@@ -26,8 +26,10 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "kernels.c"
-#: every file the library is compiled from (kernels.c includes the generated layout.h)
-SOURCES = (SOURCE, HERE / "layout.h")
+#: the parts ``kernels.c`` includes, in its order (one translation unit: ``cc kernels.c`` builds the library)
+PARTS = tuple(HERE / f"kernels_{part}.c" for part in ("laws", "controller", "plant", "reference"))
+#: every file the library is compiled from (kernels.c includes its parts and the generated layout.h)
+SOURCES = (SOURCE, *PARTS, HERE / "layout.h")
 #: no fused multiply-add, no reassociation: the C arithmetic is the Python arithmetic
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 SUFFIX = ".dll" if sys.platform == "win32" else (".dylib" if sys.platform == "darwin" else ".so")
