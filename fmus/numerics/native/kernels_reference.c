@@ -76,19 +76,26 @@ static double rms_norm(const double *x, int n)
 /* coef: A (16 x 16, row-major), B (12), C (16), E3 (13), E5 (13), D (4 x 16) */
 typedef struct { const double *A, *B, *C, *E3, *E5, *D; } Tableau;
 
+/* stage s of the tableau over the step h from (t, y): K[s] = f(t + C[s] h, y + h sum_{i<s} A[s][i] K[i]), the
+ * sum in index order; 1 if the rhs failed (rk_step's stages and the dense output's extra ones) */
+static int stage(LoopCtx *c, const Tableau *tb, int n, double t, const double *y, double h, int s, double K[][MAX_X])
+{
+    double ys[MAX_X];
+    for (int j = 0; j < n; j++) {
+        double dy = 0.0;
+        for (int i = 0; i < s; i++) dy += K[i][j] * tb->A[s * RK_EXTENDED + i];
+        ys[j] = y[j] + dy * h;
+    }
+    return loop_f(c, n, t + tb->C[s] * h, ys, K[s]);
+}
+
 /* rk_step: y_new and K[0..12] (K[12] = f(t + h, y_new)); 1 if the rhs failed */
 static int rk_step(LoopCtx *c, const Tableau *tb, int n, double t, const double *y, const double *f, double h,
                    double K[][MAX_X], double *y_new)
 {
-    double ys[MAX_X];
     for (int j = 0; j < n; j++) K[0][j] = f[j];
     for (int s = 1; s < RK_STAGES; s++) {
-        for (int j = 0; j < n; j++) {
-            double dy = 0.0;
-            for (int i = 0; i < s; i++) dy += K[i][j] * tb->A[s * RK_EXTENDED + i];
-            ys[j] = y[j] + dy * h;
-        }
-        if (loop_f(c, n, t + tb->C[s] * h, ys, K[s])) return 1;
+        if (stage(c, tb, n, t, y, h, s, K)) return 1;
     }
     for (int j = 0; j < n; j++) {
         double acc = 0.0;
@@ -192,14 +199,9 @@ static int dense_output(LoopCtx *c, const Tableau *tb, int n, double t_old, doub
                         const double *y_old, const double *y, const double *f, double K[][MAX_X],
                         const double *t_eval, int i_from, int i_to, double *y_eval)
 {
-    double tmp[MAX_X], F[RK_POWER][MAX_X];
+    double F[RK_POWER][MAX_X];
     for (int s = RK_STAGES + 1; s < RK_EXTENDED; s++) {
-        for (int j = 0; j < n; j++) {
-            double dy = 0.0;
-            for (int i = 0; i < s; i++) dy += K[i][j] * tb->A[s * RK_EXTENDED + i];
-            tmp[j] = y_old[j] + dy * h;
-        }
-        if (loop_f(c, n, t_old + tb->C[s] * h, tmp, K[s])) return 1;
+        if (stage(c, tb, n, t_old, y_old, h, s, K)) return 1;
     }
     for (int j = 0; j < n; j++) {
         double delta = y[j] - y_old[j];
