@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from .orchestrator.engine.errors import ScenarioError
@@ -32,8 +33,9 @@ def compare(
         variant's run folder under ``runs/``.
     variants : list of str, optional
         Default: passive, backstepping, back_cfc, back_ppf, proposed, lqr.
-    tuned : str or os.PathLike, optional
-        One more row, ``"tuned"``: the controller with this scenario file's parameters.
+    tuned : str, os.PathLike or a list of them, optional
+        One more row per file: the controller with that scenario file's parameters, ``"tuned"`` where its
+        variant is the proposed one, ``"<variant>_tuned"`` otherwise (``"lqr_tuned"``).
     reference : bool
         Also solve each variant's monolithic reference (its ``reference_rms_acceleration`` column).
     progress : callable, optional
@@ -51,8 +53,9 @@ def compare(
     sc = load(scenario, **changes)
     variants = _checked_variants(list(variants) if variants is not None else list(study.VARIANTS))
     cosim.load_system(sc)
-    if tuned is not None:
-        load(tuned)  # a scenario file, checked before any work
+    tuned = [] if tuned is None else [tuned] if isinstance(tuned, (str, os.PathLike)) else list(tuned)
+    for path in tuned:
+        load(path)  # a scenario file, checked before any work
     kwargs = dict(with_reference=reference, progress=progress, tuned=tuned)
     if out is None:
         data = study.compare(sc, variants, **kwargs)

@@ -13,8 +13,8 @@ The plant (docs/model.md's equations, with ``x5 = (P - P_atm)*A_as/m_s0``) linea
 
 and one state of its own, ``d_6 = int z_s dt`` (integral action: the sprung mass changes, and without it
 the body would settle where the mass puts it). ``design`` minimises
-``J = int (a/a_ref)^2 + (z_s/z_ref)^2 + (d_6/i_ref)^2 + (v/v_ref)^2 dt`` (Bryson's rule: each term scaled
-by what is acceptable) with scipy's Riccati solver; the controller FMU carries the resulting gains as
+``J = int (a/a_ref)^2 + (z_s/z_ref)^2 + (zdot_s/zdot_ref)^2 + (z_u/zu_ref)^2 + (d_6/i_ref)^2
++ (v/v_ref)^2 dt`` (Bryson's rule: each term scaled by what is acceptable) with scipy's Riccati solver; the controller FMU carries the resulting gains as
 parameters (``lqr_k1..6``), so it needs neither scipy nor numpy. The law inverts the valve it is told
 about (``valve_*``: dead zone and erf saturation) and clips at the largest flow the valve gives at its
 ``+-u_L`` command, so the command stays within ``+-u_L``.
@@ -26,9 +26,17 @@ import math
 
 from .params import ControllerGains
 
-#: Bryson's-rule scales of ``design``: acceptable body acceleration [m/s^2], body travel [m], its integral
-#: [m s], flow voltage [V]
-WEIGHTS = {"a_ref": 1.0, "z_ref": 0.009, "i_ref": 10.0, "v_ref": 11.0}
+#: Bryson's-rule scales of ``design``: acceptable body acceleration [m/s^2], body travel [m], body velocity
+#: [m/s], wheel travel [m], the integral of the body travel [m s], flow voltage [V]; ``math.inf`` leaves a
+#: term out. Only their ratios matter (scaling every one alike scales ``J``, not its minimiser)
+WEIGHTS = {
+    "a_ref": 1.0,
+    "z_ref": 0.009,
+    "zdot_ref": math.inf,
+    "zu_ref": math.inf,
+    "i_ref": 10.0,
+    "v_ref": 11.0,
+}
 #: the LQR's own state: the integral of z_s
 N_STATES = 1
 #: Newton iterations of the erf inverse (from the flow voltage itself: monotone, converged well before)
@@ -106,17 +114,20 @@ def linearised(g: ControllerGains):
 
 def design(g: ControllerGains | None = None, weights: dict = WEIGHTS) -> tuple:
     """The gains ``(lqr_k1, ..., lqr_k6)`` minimising ``J`` for ``weights`` (``g``: the nominal model, default
-    the defaults): ``v = k . d`` (``k = -K``)."""
+    the defaults; ``weights``: those of ``WEIGHTS`` to change): ``v = k . d`` (``k = -K``)."""
     import numpy as np  # lazy: as in linearised
     from scipy.linalg import solve_continuous_are  # lazy: scipy only when LQR gains are designed
 
     g = g if g is not None else ControllerGains()
+    weights = {**WEIGHTS, **weights}
     A5, B5, acc5 = linearised(g)
     A = np.zeros((6, 6))
     A[:5, :5], A[5, 0] = A5, 1.0
     B, acc = np.vstack([B5, [[0.0]]]), np.append(acc5, 0.0)
     Q = np.outer(acc, acc) / weights["a_ref"] ** 2
     Q[0, 0] += 1.0 / weights["z_ref"] ** 2
+    Q[1, 1] += 1.0 / weights["zdot_ref"] ** 2
+    Q[2, 2] += 1.0 / weights["zu_ref"] ** 2
     Q[5, 5] += 1.0 / weights["i_ref"] ** 2
     R = np.array([[1.0 / weights["v_ref"] ** 2]])
     X = solve_continuous_are(A, B, Q, R)

@@ -110,7 +110,8 @@ def _studies(sub) -> None:
     _overwrite(p)
     p.add_argument("--readme", help="update the generated comparison block of this page (docs/results.md)")
     p.add_argument("--no-reference", action="store_true", help="skip the monolithic reference per variant")
-    p.add_argument("--tuned", help="one more row: the controller with this scenario file's parameters")
+    p.add_argument("--tuned", action="append", help="one more row: the controller with this scenario file's "
+                   "parameters (repeat for more rows: a tuned proposed controller, a tuned LQR)")  # fmt: skip
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_command("commands", "cmd_compare"))
 

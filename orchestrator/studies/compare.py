@@ -15,7 +15,7 @@ from ..engine.errors import ScenarioError
 from ..engine.scenario import Scenario
 from ..engine.stop_signals import checkpoint
 from . import cosim, limits, metric_labels, metrics, paper_figures, reference, report
-from .compare_claims import LABELS, PAPER_VARIANTS, claims
+from .compare_claims import LABELS, PAPER_VARIANTS, claims, tuned_key
 from .models import variant_scenario
 
 #: what ``compare`` runs by default: the paper's five and the LQR row, what a linear design gets from this valve
@@ -68,11 +68,13 @@ def _reductions(results: dict):
             m["reduction_vs_passive"] = red
 
 
-def tuned_scenario(sc: Scenario, tuned: Path, controller: str = "controller") -> Scenario:
-    """``sc`` with the controller parameters of the scenario file ``tuned`` (a ``pneucosim tune`` result)."""
+def tuned_scenario(sc: Scenario, tuned: Path, controller: str = "controller") -> tuple[str, Scenario]:
+    """``sc`` with the controller parameters of the scenario file ``tuned`` (a ``pneucosim tune`` result),
+    and its row (``tuned``, ``lqr_tuned``: by the variant of that file's controller)."""
     params = {k: dict(v) for k, v in sc.parameters.items()}
     params[controller] = {**params.get(controller, {}), **cosim.load(tuned).parameters.get(controller, {})}
-    return sc.with_changes(parameters=params, name=f"{sc.name}-tuned")
+    key = tuned_key(params[controller].get("variant", "proposed"))
+    return key, sc.with_changes(parameters=params, name=f"{sc.name}-{key.replace('_', '-')}")
 
 
 def compare(
@@ -82,18 +84,19 @@ def compare(
     out_dir: Path | None = None,
     with_reference: bool = True,
     progress=None,
-    tuned: Path | None = None,
+    tuned=None,
 ) -> dict:
     """Co-simulate every variant (and solve its monolithic reference); return metrics and signals. With
-    ``tuned`` (a scenario file), one more row: the controller with that file's parameters.
+    ``tuned`` (a scenario file, or a list of them), one more row per file: the controller with that file's
+    parameters (``tuned`` for a tuned proposed controller, ``lqr_tuned`` for a tuned LQR).
 
     The reference separates what the controller does from what the co-simulation's coupling delay (about
     two communication steps around the loop with Jacobi) does to it.
     """
     results, signals, refs = {}, {}, {}
     runs = [(v, variant_scenario(sc, v)) for v in variants]
-    if tuned is not None:
-        runs.append(("tuned", tuned_scenario(sc, Path(tuned))))
+    for path in [] if tuned is None else [tuned] if isinstance(tuned, (str, Path)) else tuned:
+        runs.append(tuned_scenario(sc, Path(path)))
     for v, vs in runs:
         run = cosim.simulate(vs, out_dir=(Path(out_dir) / v) if out_dir else None)
         checkpoint()

@@ -15,7 +15,14 @@ LABELS = {
     "proposed": "Proposed (Table 2)",
     "tuned": "Proposed (tuned)",
     "lqr": "LQR (full state)",
+    "lqr_tuned": "LQR (tuned weights)",
 }
+
+
+def tuned_key(variant: str) -> str:
+    """The row of a tuned controller of ``variant``: ``tuned`` for the proposed one, ``<variant>_tuned``
+    for a baseline (``lqr_tuned``)."""
+    return "tuned" if variant == "proposed" else f"{variant}_tuned"
 
 
 def claims(result: dict) -> str:
@@ -82,11 +89,17 @@ def _claims(r: dict) -> list:
         ("ranking by RMS acceleration", "proposed best", " < ".join(LABELS[v] for v in by_acc)),
         ("PPF bounds kept (proposed)", "yes", f"{p.get('ppf_violations_sampled', 0)} samples outside"),
     ]
+    return rows[:1] + _yardsticks(r) + rows[1:]
+
+
+def _yardsticks(r: dict) -> list:
+    """The rows of the tuned controllers and the LQR, where they ran: what the proposed controller is measured
+    against beside the paper's claims."""
+    p, out = r["proposed"], []
     if "lqr" in r:
         q = r["lqr"]
         best = min(("proposed", "tuned"), key=lambda v: r.get(v, p)["rms_acceleration"])
-        rows.insert(
-            1,
+        out.append(
             (
                 "RMS body acceleration, full-state LQR (linear, this valve inverted) vs passive: reduction [%]",
                 "—",
@@ -94,14 +107,25 @@ def _claims(r: dict) -> list:
                 f"{LABELS[best]} at {r[best]['rms_acceleration'] / q['rms_acceleration']:.2f}× the LQR's",
             ),
         )
+    if "lqr_tuned" in r:
+        q = r["lqr_tuned"]
+        out.append(
+            (
+                "RMS body acceleration, full-state LQR **tuned** (`pneucosim tune`, its design weights) vs "
+                "passive: reduction [%]",
+                "—",
+                f"{vs_passive(q['reduction_vs_passive'])}: {q['rms_acceleration']:.3f} m/s²"
+                + (f"; Proposed (tuned) at {r['tuned']['rms_acceleration'] / q['rms_acceleration']:.2f}× its RMS"
+                   if "tuned" in r else ""),
+            ),
+        )  # fmt: skip
     if "tuned" in r:
         t = r["tuned"]
-        rows.insert(
-            1,
+        out.append(
             (
                 "RMS body acceleration, proposed **tuned** (`pneucosim tune`) vs passive: reduction [%]",
                 "—",
                 f"{vs_passive(t['reduction_vs_passive'])}: {t['rms_acceleration']:.3f} m/s²",
             ),
         )
-    return rows
+    return out[::-1]  # the tuned proposed controller first, then the tuned LQR, then the LQR

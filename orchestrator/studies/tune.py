@@ -41,6 +41,7 @@ from ..engine.toml_file import (
     unknown_keys,
 )
 from . import cosim
+from .tune_design import DESIGN_BOUNDS, is_design_weight
 
 #: name -> (low, high, log scale): where each gain of the controller is searched unless the spec says
 BOUNDS = {
@@ -58,6 +59,7 @@ BOUNDS = {
     "gamma": (0.01, 20.0, True),
     "guard_fraction": (0.01, 0.9, False),
     **{k: (1e-3, 100.0, True) for k in ("s_x1", "s_x2", "s_x5")},
+    **{f"lqr_{k}": b for k, b in DESIGN_BOUNDS.items()},
 }
 
 
@@ -231,10 +233,15 @@ def _against_base(t: Tuning, where, *, base_problems: bool = True) -> list[str]:
             raise
         return [f"base {t.base.name}: {p}" for p in exc.problems]
     variables = {v.name: v for v in mds[t.component].modelVariables if v.causality == "parameter"}
+    variant = bound_values(t, sc, mds).get("variant")
     problems = []
     for i, p in enumerate(t.params):
         v = variables.get(p.name)
-        if v is None:
+        if is_design_weight(p.name):
+            if variant != "lqr":
+                problems.append(f"{where(i, p.name)}: {p.name!r} is a weight of the LQR's design: the base "
+                                f"scenario's controller must be variant = \"lqr\" (it is {variant!r})")  # fmt: skip
+        elif v is None:
             problems.append(f"{where(i, p.name)}: {p.name!r} is not a parameter of {t.component} (parameters: "
                             f"{', '.join(variables)})")  # fmt: skip
         elif v.type != "Real":
@@ -248,6 +255,14 @@ def _against_base(t: Tuning, where, *, base_problems: bool = True) -> list[str]:
             + "; ".join(exc.problems)
         )
     return problems
+
+
+def bound_values(t: Tuning, sc, mds) -> dict:
+    """The tuned component's parameters as the base scenario runs it: the FMU's defaults (the start values as
+    the model description writes them) and what the scenario binds."""
+    values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
+    values.update(sc.parameters.get(t.component, {}))
+    return values
 
 
 def judged_runs(t: Tuning, sc):

@@ -5,7 +5,8 @@ it judges by is ``tune.py``'s.
 step, the co-simulation at a four times finer step, and the monolithic reference. Its score is the worst RMS
 body acceleration of the three, plus penalties: ``10 x`` each constraint's excess (max RTF < 1, max |RSD| < 1
 after 0.5 s, the ``theta_G`` guard active in less than 5 % of the time, no PPF violation) and ``10 x`` the
-excess of the spread between the three runs over 3 %. A tuning cannot win through coupling error: what the
+excess of the spread between the three runs over 3 %; the adaptation constraint applies to the one
+controller that adapts ``theta_G``, the proposed one. A tuning cannot win through coupling error: what the
 co-simulation gains by it, the finer step and the reference do not.
 """
 
@@ -18,6 +19,7 @@ import time
 from . import cosim, metrics, reference
 from .tasks import materialise
 from .tune import Tuning, judged_runs
+from .tune_design import fmu_values
 
 
 def evaluate(p: dict, case: dict, t: Tuning) -> dict:
@@ -27,7 +29,9 @@ def evaluate(p: dict, case: dict, t: Tuning) -> dict:
     try:
         sc = cosim.load(materialise(p), build=False)
         params = {k: dict(v) for k, v in sc.parameters.items()}
-        params.setdefault(t.component, {}).update(case["values"])
+        bound = params.setdefault(t.component, {})
+        bound.update(fmu_values(case["values"], bound))
+        adapts = bound.get("variant", "proposed") == "proposed"  # the one variant that adapts theta_G
         record = tuple(
             dict.fromkeys(
                 (
@@ -50,7 +54,7 @@ def evaluate(p: dict, case: dict, t: Tuning) -> dict:
             after = r.signals["time"] >= t.settle
             m["max_abs_rsd_settled"] = float(abs(r.signals["plant.RSD"][after]).max()) if after.any() else 0.0
             m["guard_fraction"] = _guard_fraction(r.signals)
-            m["adaptation"] = _adaptation(r.signals)
+            m["adaptation"] = _adaptation(r.signals) if adapts else None
             runs[label] = {k: m.get(k) for k in ("rms_acceleration", "max_rtf", "max_abs_rsd_settled",
                                                   "guard_fraction", "adaptation", "ppf_violations",
                                                   "complete")}  # fmt: skip
@@ -100,6 +104,11 @@ def score(t: Tuning, runs: dict) -> tuple[float, dict]:
         "guard": _sum(max(0.0, r["guard_fraction"] - t.max_guard_fraction) for r in runs.values()),
         "ppf": float(sum(1 for r in runs.values() if r["ppf_violations"])),
         "spread": max(0.0, (max(rms) - min(rms)) / min(rms) - t.max_spread) if min(rms) > 0 else 1.0,
-        "adaptation": _sum(max(0.0, t.min_adaptation - r.get("adaptation", 0.0)) for r in runs.values()),
+        # a controller without the theta_G adaptation (the baselines) has none to move
+        "adaptation": _sum(
+            max(0.0, t.min_adaptation - r.get("adaptation", 0.0))
+            for r in runs.values()
+            if r.get("adaptation", 0.0) is not None
+        ),
     }
     return worst + 10.0 * _sum(pen.values()), pen

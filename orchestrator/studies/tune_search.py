@@ -12,11 +12,13 @@ import os
 import sys
 from pathlib import Path
 
+from ...controller import lqr
 from ..engine import toml_file
 from . import cosim
 from .paper_figures import pyplot
 from .tasks import run_tasks, scenario_payload
 from .tune import Tuning
+from .tune_design import fmu_values, is_design_weight
 from .tune_score import FAILED, evaluate
 
 LOG = "evaluations.jsonl"
@@ -151,6 +153,7 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, 
     ctx = context(t, p)
     _, mds, params = cosim.load_system(cosim.load(t.base))
     base_values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
+    base_values.update({f"lqr_{k}": v for k, v in lqr.WEIGHTS.items()})  # the LQR's design weights
     base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
     g = _Generations(t, ctx, p, _read_log(out_dir / LOG, ctx), out_dir, workers=workers, scheduler=scheduler)
 
@@ -278,11 +281,16 @@ def write_scenario(t: Tuning, values: dict, path: Path, *, score: float) -> Path
     data = toml_file.read(t.base, "scenario file")
     system = (Path(t.base).parent / data["system"]).resolve()
     data["system"] = os.path.relpath(system, Path(path).resolve().parent)
-    data.setdefault("parameters", {}).setdefault(t.component, {}).update(values)
+    bound = data.setdefault("parameters", {}).setdefault(t.component, {})
+    bound.update(fmu_values(values, bound))
     data["description"] = f"{data.get('description', t.base.stem)}; tuned by pneucosim tune"
     head = [
         f"# {Path(t.base).name} with {', '.join(values)} tuned by `pneucosim tune` (robust score {score:.4g}:",
         "# worst RMS body acceleration of co-simulation at h and h/4 and the reference, plus penalties)",
     ]
+    weights = {k: v for k, v in values.items() if is_design_weight(k)}
+    if weights:  # the gains above are the Riccati design of these weights (controller/lqr.py)
+        head.append("# the LQR's gains lqr_k1..6 designed from the weights " + ", ".join(
+            f"{k[4:]} = {v!r}" for k, v in weights.items()))  # fmt: skip
     Path(path).write_text("\n".join(head + _toml_tables(data)) + "\n")
     return Path(path)
