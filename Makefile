@@ -37,7 +37,7 @@ tools:
 
 demo: build
 	$(BIN)/pneucosim run scenarios/paper-sine.toml --out runs/demo/paper-sine --overwrite
-	$(BIN)/pneucosim compare scenarios/paper-sine.toml --tuned scenarios/paper-sine-tuned.toml --out runs/demo/comparison --overwrite --quiet
+	$(BIN)/pneucosim compare scenarios/paper-sine.toml --tuned scenarios/paper-sine-tuned.toml --tuned scenarios/paper-sine-lqr-tuned.toml --out runs/demo/comparison --overwrite --quiet
 	@echo "report: runs/demo/paper-sine/report.md; every controller compared: runs/demo/comparison/comparison.md"
 
 test: $(STAMP) tools

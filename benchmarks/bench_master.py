@@ -30,7 +30,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--stop", type=float, default=10.0)
     args = ap.parse_args(argv)
-    shipped = cosim.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=args.stop)
+    # at 1 ms, the step its recorded figures were measured at (paper-sine.toml ships 0.125 ms since its
+    # command is held)
+    shipped = cosim.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=args.stop, step=1e-3)
     # the per-step comparison is of plain Jacobi with zero-order hold (what the in-process yardstick, libcosim
     # and the container do); the shipped linear extrapolation is one more row
     sc = shipped.with_changes(extrapolation="zoh")
@@ -81,7 +83,7 @@ def main(argv=None) -> int:
             (
                 "pneucosim master, linear extrapolation (whole run)",
                 lambda: cosim.simulate(shipped),
-                "as scenarios/paper-sine.toml ships",
+                "as scenarios/paper-sine.toml ships (the command held), at 1 ms",
             ),
             (
                 "pure models in-process, no FMI",

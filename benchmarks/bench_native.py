@@ -65,7 +65,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     sc = (
         cosim.load(ROOT / "scenarios" / "paper-sine.toml")
-        .with_changes(stop_time=args.stop)
+        .with_changes(stop_time=args.stop, step=1e-3)  # per 1 ms macro step, as recorded
         .with_changes(extrapolation="zoh")
     )
     n = sc.n_steps

@@ -10,6 +10,7 @@ measurement is a fresh tuning folder on the warm cluster.
 from __future__ import annotations
 
 import argparse
+import re
 import statistics
 import sys
 import tempfile
@@ -36,6 +37,7 @@ def main(argv=None) -> int:
         text = text.replace(
             'system = "paper-loop.ssd"', f'system = "{ROOT / "scenarios" / "paper-loop.ssd"}"'
         )
+        text = re.sub(r"^step = .*$", "step = 1e-3", text, flags=re.M)  # a tuning's base runs at 1 ms
         base.write_text(text.replace("stop_time = 10.0", f"stop_time = {a.stop}"))
         t = tune.from_command_line(str(base), "k1,k2,omegaG,guard_fraction", a.budget, 1)
         for workers in (1, 2):

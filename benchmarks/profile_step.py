@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop", type=float, default=2.0)
     a = ap.parse_args(argv)
-    sc = cosim.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=a.stop)
+    sc = cosim.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=a.stop, step=1e-3)
     cosim.simulate(sc)  # warm up: FMUs built, modules imported
     prof = cProfile.Profile()
     prof.enable()

@@ -14,6 +14,8 @@ class AdaptiveFuzzyController(PneucosimSlave):
     """Adaptive fuzzy output-feedback controller (observer, PPF, command filters) and the paper's baselines."""
 
     KERNELS = native
+    #: the command and the diagnostics are computed at the communication points only: samples, held
+    SAMPLED = True
     PARAMS = controller.ControllerGains
     INPUTS = {
         "z_s": (0.0, "measured body displacement, the only input of the proposed controller [m]"),

@@ -66,6 +66,10 @@ class PneucosimSlave(Fmi2Slave):
     #: output name -> the inputs it depends on directly (written as ModelStructure dependencies, so that a
     #: master can tell algebraic loops from feedback through states); unlisted outputs depend on no input
     FEEDTHROUGH: dict = {}
+    #: the outputs are samples, computed at the communication points and held in between (a digital
+    #: controller's command): declared ``variability="discrete"``, so that a master holds them over a step
+    #: instead of extrapolating a ramp the FMU never produced; else the outputs are continuous
+    SAMPLED = False
     #: the compiled kernels' module (``fmus/numerics/native``) where the FMU bundles them, else None
     KERNELS = None
     #: ``(start, stop, step)`` [s] of modelDescription's DefaultExperiment: the paper's 10 s at the
@@ -99,7 +103,13 @@ class PneucosimSlave(Fmi2Slave):
         for name, doc in self.OUTPUTS.items():
             setattr(self, name, 0.0)
             self._register(
-                Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact, description=doc)
+                Real(
+                    name,
+                    causality=Fmi2Causality.output,
+                    variability=Fmi2Variability.discrete if self.SAMPLED else Fmi2Variability.continuous,
+                    initial=Fmi2Initial.exact,
+                    description=doc,
+                )
             )
         if self.KERNELS is not None:
             # loaded now, while the files of this FMU are where its module was imported from: a host keeps the

@@ -25,7 +25,7 @@ import numpy as np
 
 from .domain import GENERIC, Domain, versions
 from .errors import CosimError
-from .execution import Cosimulation, make_algorithm
+from .execution import Cosimulation, input_extrapolation, make_algorithm
 from .loading import load_system, models
 from .recorder import Recorder
 from .runfolder import write_json
@@ -167,6 +167,7 @@ def simulate(
     try:
         cosim = Cosimulation(scenario, system, params, scenario.record)
         algorithm, every, n_rows = make_algorithm(scenario, cosim)
+        meta["master"]["inputs"] = input_extrapolation(scenario, cosim)  # per input, by what feeds it
         recorder = _recorder(scenario, cosim, out_dir, every, n_rows)
         slots = {v: cosim.slots[tuple(v.split(".", 1))] for v in scenario.record}
         for obs in observers:

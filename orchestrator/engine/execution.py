@@ -79,18 +79,28 @@ class Cosimulation:
             s.close()
 
 
+def input_extrapolation(scenario: Scenario, cosim: Cosimulation) -> dict[str, str]:
+    """``"component.input"`` -> how the master feeds it over a step, by the kind of signal that feeds it: a
+    discrete output (a sample, such as a digital controller's command) is held, since between communication
+    points its FMU holds it; a continuous output gets the scenario's ``extrapolation``; ``extrapolate``
+    names an input's own choice, whatever feeds it."""
+    variables = {s.name: s.variables for s in cosim.slaves}
+    chosen = {}
+    for k in cosim.system.connections:
+        name = f"{k.dst}.{k.dst_var}"
+        sampled = variables[k.src][k.src_var].variability == "discrete"
+        chosen[name] = scenario.extrapolate.get(name, "zoh" if sampled else scenario.extrapolation)
+    return chosen
+
+
 def make_algorithm(scenario: Scenario, cosim: Cosimulation):
     """The scenario's algorithm over the instantiated system, configured (rates, extrapolation, exchange
     order, time grid): ``(algorithm, output every k steps, rows)``. What may combine with what is each
     algorithm's ``problems``, checked with the scenario."""
+    chosen = input_extrapolation(scenario, cosim)
     for io in cosim.io:
         io.rate = scenario.rates.get(io.name, 1)
-        io.set_extrapolation(
-            [
-                EXTRAPOLATION[scenario.extrapolate.get(f"{io.name}.{v}", scenario.extrapolation)]
-                for v in io.inputs
-            ]
-        )
+        io.set_extrapolation([EXTRAPOLATION[chosen[f"{io.name}.{v}"]] for v in io.inputs])
     cls = ALGORITHMS[scenario.algorithm]
     algorithm = cls.from_scenario(scenario, cosim.io)
     every, n_rows = cls.output_plan(scenario)

@@ -29,7 +29,9 @@ def measure(path: Path) -> dict:
     """One scenario: its master configuration, co-simulation and reference RMS body acceleration."""
     sc = cosim.load(path)
     co, ref = cosim.simulate(sc), reference.simulate(sc)
-    row = {"scenario": path.stem, "step": sc.step, "extrapolation": sc.extrapolation}
+    inputs = co.metadata["master"].get("inputs", {})
+    held = sorted(k for k, v in inputs.items() if v == "zoh" and sc.extrapolation != "zoh")
+    row = {"scenario": path.stem, "step": sc.step, "extrapolation": sc.extrapolation, "held": held}
     for key, r in (("cosim", co), ("reference", ref)):
         row[key] = metrics.compute(r.signals)["rms_acceleration"]
         row[f"{key}_complete"] = r.complete
@@ -51,6 +53,7 @@ def table(rows: list[dict]) -> str:
             )
             cell += " stopped early)"
         master = f"h = {r['step'] * 1e3:g} ms, {r['extrapolation']}"
+        master += "".join(f", {name} held" for name in r.get("held", ()))
         lines.append(f"| {r['scenario']} | {master} | {r['reference']:.3f} | {r['cosim']:.3f} | {cell} |")
     return "\n".join(lines)
 

@@ -59,7 +59,9 @@ def test_every_fmu_has_its_generated_block_on_the_fmu_page_and_nowhere_else():
 @pytest.mark.integration
 def test_compare_writes_five_variants_and_the_results_page_is_current(tmp_path):
     sc = scenario.load(ROOT / "scenarios" / "paper-sine.toml")
-    result = compare.compare(sc, tuned=ROOT / "scenarios" / "paper-sine-tuned.toml")
+    result = compare.compare(
+        sc, tuned=[ROOT / "scenarios" / f"paper-sine-{t}.toml" for t in ("tuned", "lqr-tuned")]
+    )
     files = compare.write(result, tmp_path)
     names = {f.name for f in files}
     assert {
@@ -71,12 +73,12 @@ def test_compare_writes_five_variants_and_the_results_page_is_current(tmp_path):
         "compare_rtf.png",
         "compare_voltage.png",
     } <= names
-    rows = [*compare.VARIANTS, "tuned"]
+    rows = [*compare.VARIANTS, "tuned", "lqr_tuned"]
     assert list(result["variants"]) == rows and list(result["reference"]) == rows
     text = RESULTS_PAGE.read_text()
     assert compare.render_readme(text, result) == text, (
         "run: pneucosim compare scenarios/paper-sine.toml --tuned scenarios/paper-sine-tuned.toml "
-        "--readme docs/results.md"
+        "--tuned scenarios/paper-sine-lqr-tuned.toml --readme docs/results.md"
     )
 
 

@@ -37,6 +37,7 @@ def _load(name, **changes):
     """A shipped scenario, with zero-order hold unless told (the files ship linear extrapolation): each test
     here sets the method it is about on top of the plain Jacobi loop."""
     changes.setdefault("extrapolation", "zoh")
+    changes.setdefault("step", 1e-3)  # the step these tests were made at (paper-sine ships 0.125 ms)
     return scenario.load(ROOT / "scenarios" / f"{name}.toml").with_changes(**changes)
 
 
@@ -67,18 +68,24 @@ def test_multirate_plant_at_half_the_controller_step():
 
 @pytest.mark.parametrize("variant", ["passive", "backstepping"])
 def test_linear_extrapolation_raises_the_order_from_one_to_two(variant):
+    """Every input extrapolated, the command too: order 2. With the command held, as its kind asks, the
+    sampled command's error is of order 1 where there is a command (backstepping), none where it is zero."""
     sc = _load(f"paper-sine-{variant}", stop_time=2.0, output_interval=4e-3, record=("plant.z_s",))
     ref = reference.simulate(sc.with_changes(step=4e-3)).signals["plant.z_s"]
     steps = (2e-3, 1e-3, 5e-4)
-    for ext, lo, hi in (("zoh", 0.8, 1.3), ("linear", 1.8, 2.3)):
+    held = (1.8, 2.3) if variant == "passive" else (0.8, 1.3)
+    for ext, per_input, (lo, hi) in (
+        ("zoh", {}, (0.8, 1.3)),
+        ("linear", {"valve.u": "linear"}, (1.8, 2.3)),
+        ("linear", {}, held),
+    ):
+        changes = {"extrapolation": ext, "extrapolate": per_input}
         errs = [
-            np.max(
-                np.abs(cosim.simulate(sc.with_changes(step=h, extrapolation=ext)).signals["plant.z_s"] - ref)
-            )
+            np.max(np.abs(cosim.simulate(sc.with_changes(step=h, **changes)).signals["plant.z_s"] - ref))
             for h in steps
         ]
         orders = [np.log(a / b) / np.log(2) for a, b in zip(errs, errs[1:])]
-        assert all(lo <= o <= hi for o in orders), (ext, errs, orders)
+        assert all(lo <= o <= hi for o in orders), (ext, per_input, errs, orders)
 
 
 def test_rollback_restores_every_fmu_exactly(monkeypatch):
@@ -179,7 +186,10 @@ adaptive = {{ rtol = -1, bogus = 2 }}
 def test_extrapolation_for_all_signals_at_once_is_the_per_input_one_bit_for_bit(monkeypatch):
     """Where every input extrapolates alike, Jacobi evaluates the polynomial once for all signals
     (``Algorithm.extrapolated``): the same bits as the per-input path it replaces."""
-    sc = _load("paper-sine", stop_time=2.0, extrapolation="linear", record=REC)
+    # every input alike: the command, which its kind would hold, extrapolated too
+    sc = _load(
+        "paper-sine", stop_time=2.0, extrapolation="linear", extrapolate={"valve.u": "linear"}, record=REC
+    )
     made = _seen(monkeypatch)
     fast = cosim.simulate(sc)
     monkeypatch.setattr(Algorithm, "_uniform_weights", lambda self: None)

@@ -124,8 +124,13 @@ def test_physical_faults_and_controller_events_are_named(tmp_path):
     result = cosim.simulate(collapse, out_dir=tmp_path / "collapse")
     assert result.metadata["events"][-1]["event"] == "bellow_collapse"
     # the plant's own code for the fault (its FMI log category), with the call and status that carried it:
-    # Back-CFC at 1 ms with linear extrapolation exhausts the bellow (docs/results.md)
-    cfc = sc.with_changes(parameters={"controller": {"variant": "back_cfc"}}, stop_time=3.0)
+    # Back-CFC at 1 ms with every input extrapolated, the command too, exhausts the bellow (docs/results.md)
+    cfc = sc.with_changes(
+        parameters={"controller": {"variant": "back_cfc"}},
+        stop_time=3.0,
+        step=1e-3,
+        extrapolate={"valve.u": "linear"},
+    )
     fault = cosim.simulate(cfc).metadata["events"][-1]
     assert fault["event"] == "pressure_out_of_range" and fault["instance"] == "plant"
     assert fault["call"] == "fmi2DoStep" and fault["status"] == "fmi2Discard" and 2.5 < fault["time"] < 2.7

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -27,6 +28,7 @@ def _short(tmp_path, stop=0.05) -> Path:
     text = PAPER.read_text().replace(
         'system = "paper-loop.ssd"', f'system = "{ROOT / "scenarios" / "paper-loop.ssd"}"'
     )
+    text = re.sub(r"^step = .*$", "step = 1e-3", text, flags=re.M)  # a row per step (paper-sine: 0.125 ms)
     path = tmp_path / "short.toml"
     path.write_text(text.replace("stop_time = 10.0", f"stop_time = {stop}"))
     return path

@@ -75,7 +75,7 @@ def test_every_file_is_read_by_one_reader_that_names_the_file(tmp_path):
         ({"stop_time": float("nan")}, "experiment.stop_time = nan: must be a finite number"),
         ({"algorithm": "rk4"}, "master.algorithm = 'rk4': must be one of"),
         ({"time_grid": "float"}, "master.time = 'float': must be one of"),
-        ({"output_interval": 1.5e-3}, "output.interval = 0.0015: must be a whole multiple"),
+        ({"output_interval": 1.5e-4}, "output.interval = 0.00015: must be a whole multiple"),
         ({"rates": {"plant": 3}}, "master.rates.plant = 3: must divide the number of steps"),
         (
             {"algorithm": "gauss-seidel", "extrapolation": "linear"},
@@ -148,8 +148,11 @@ def test_a_file_reports_its_key_problems_and_its_whole_scenario_problems_togethe
     # connection-order exchange needs zero-order hold: the shipped linear extrapolation goes
     text = "\n".join(line for line in text.splitlines() if not line.startswith("extrapolation ="))
     path.write_text(
-        text.replace(
-            "step = 1e-3", 'step = 3e-3\nbogus = 1\nexchange = "connection-order"\ntime = "products"'
+        re.sub(
+            r"^step = .*$",
+            'step = 3e-3\nbogus = 1\nexchange = "connection-order"\ntime = "products"',
+            text,
+            flags=re.M,
         )
     )
     with pytest.raises(ScenarioError) as info:

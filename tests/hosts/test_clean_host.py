@@ -125,21 +125,28 @@ def _results(folder: Path, names) -> dict:
     return {name: [float(r[name]) for r in rows] for name in names}
 
 
+#: the step of the comparisons with other tools, which record at every step: the master's output interval
+#: (paper-sine ships at 0.125 ms, recording every 1 ms)
+STEP = 1e-3
+
+
 def _zoh(sc: scenario.Scenario) -> scenario.Scenario:
     """The other tools exchange with zero-order hold (an SSP carries no extrapolation): so does the master
-    they are compared with; the shipped files extrapolate linearly."""
-    return sc.with_changes(extrapolation="zoh")
+    they are compared with; the shipped files extrapolate linearly. At ``STEP``, a row a step."""
+    assert sc.output_interval == STEP, sc.output_interval
+    return sc.with_changes(extrapolation="zoh", step=STEP)
 
 
 @pytest.fixture(scope="module")
 def paper_zoh(tmp_path_factory) -> Path:
-    """scenarios/paper-sine.toml with zero-order hold, as a file (for the command line)."""
+    """scenarios/paper-sine.toml with zero-order hold at ``STEP``, as a file (for the command line)."""
     text = PAPER.read_text().replace(
         'system = "paper-loop.ssd"', f'system = "{PAPER.parent / "paper-loop.ssd"}"'
     )
-    assert 'extrapolation = "linear"' in text
+    assert 'extrapolation = "linear"' in text and "\nstep = 1.25e-4\n" in text
+    text = text.replace('extrapolation = "linear"', 'extrapolation = "zoh"')
     path = tmp_path_factory.mktemp("zoh") / "paper-sine-zoh.toml"
-    path.write_text(text.replace('extrapolation = "linear"', 'extrapolation = "zoh"'))
+    path.write_text(text.replace("\nstep = 1.25e-4\n", f"\nstep = {STEP!r}\n"))
     return path
 
 

@@ -43,12 +43,13 @@ def test_export_ssp_is_standard_and_carries_every_tool_s_master(tmp_path, capsys
             zf.namelist()
         )
         text = zf.read("SystemStructure.ssd").decode()
-    # libcosim's step size, OMSimulator's master (first annotation of the system), and no ssv:String binding:
-    # the paper scenario's strings are the FMUs' defaults, and OMSimulator would drop them
-    assert 'osp:FixedStepAlgorithm baseStepSize="0.001"' in text
+    # libcosim's step size, OMSimulator's master (first annotation of the system), both the scenario's step
+    # (0.125 ms), and no ssv:String binding: the paper scenario's strings are the FMUs' defaults, and
+    # OMSimulator would drop them
+    assert 'osp:FixedStepAlgorithm baseStepSize="0.000125"' in text
     system_annotations = text.split("</ssd:Connections>")[1].split("</ssd:System>")[0]
     assert system_annotations.split("<ssc:Annotation ")[1].startswith('type="org.openmodelica"')
-    assert 'oms:FixedStepMaster description="oms-ma" stepSize="0.001"' in system_annotations
+    assert 'oms:FixedStepMaster description="oms-ma" stepSize="0.000125"' in system_annotations
     assert "ssv:String" not in text
 
 

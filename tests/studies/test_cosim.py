@@ -4,6 +4,7 @@ determinism, failure handling, and that every FMU instance is freed."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -159,7 +160,8 @@ def test_in_process_pure_models_reproduce_the_cosimulation_bit_for_bit():
     FMI, give the co-simulation's numbers exactly (also the yardstick of benchmarks/bench_master.py)."""
     from pneucosim.orchestrator.studies import inprocess
 
-    sc = scenario.load(PAPER).with_changes(stop_time=1.0, extrapolation="zoh")  # inprocess holds inputs
+    # inprocess holds inputs and records every step: at 1 ms, the output interval
+    sc = scenario.load(PAPER).with_changes(stop_time=1.0, step=1e-3, extrapolation="zoh")
     ours = cosim.simulate(sc).signals
     pure = inprocess.run(sc)
     for name in ("plant.z_s", "controller.u", "plant.P", "valve.mdot"):
@@ -196,12 +198,19 @@ def test_ctrl_c_stops_at_a_communication_point_and_keeps_results(tmp_path):
 
 
 def test_compare_with_a_variant_that_stops_is_a_comparison_and_says_so(tmp_path, capsys):
-    """Back-CFC exhausts the bellow at paper-sine's 1 ms (docs/results.md): its row is marked, a warning
-    names the fault, and the command's result (the comparison) is written: exit 0."""
+    """Back-CFC exhausts the bellow at 1 ms with its command extrapolated (docs/results.md): its row is
+    marked, a warning names the fault, and the command's result (the comparison) is written: exit 0."""
     from pneucosim.orchestrator.cli import main
 
+    text = PAPER.read_text().replace(
+        'system = "paper-loop.ssd"', f'system = "{PAPER.parent / "paper-loop.ssd"}"'
+    )
+    ramp = tmp_path / "ramp.toml"
+    ramp.write_text(
+        re.sub(r"^step = .*$", 'step = 1e-3\nextrapolate = { "valve.u" = "linear" }', text, flags=re.M)
+    )
     out = tmp_path / "cmp"
-    code = main(["compare", str(PAPER), "--variants", "passive,back_cfc", "--no-reference", "--out", str(out),
+    code = main(["compare", str(ramp), "--variants", "passive,back_cfc", "--no-reference", "--out", str(out),
                  "--quiet"])  # fmt: skip
     captured = capsys.readouterr()
     assert code == 0

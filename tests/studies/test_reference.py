@@ -129,16 +129,16 @@ def test_committed_baseline_still_holds():
 @pytest.mark.integration
 def test_reference_and_cosimulation_count_the_guard_alike():
     """The reference counts the controller's events too (it used to report 0): on the paper scenario, where
-    the theta_G guard is active about half the time, the fraction of time it is active agrees with a fine
-    co-simulation's (h = 0.25 ms, linear extrapolation; measured 0.540 and 0.548)."""
+    the theta_G guard is active about half the time, the fraction of time it is active agrees with the
+    co-simulation's as shipped (h = 0.125 ms, the command held; measured 0.540 and 0.548)."""
     from pneucosim.orchestrator.studies import cosim
 
     base = scenario.load(ROOT / "scenarios" / "paper-sine.toml").with_changes(stop_time=3.0)
     ref = reference.simulate(base).signals
-    co = cosim.simulate(base.with_changes(step=2.5e-4, output_interval=1e-3, extrapolation="linear")).signals
+    co = cosim.simulate(base).signals
     samples = len(ref["time"]) - 1
     ref_fraction = ref["controller.guard_active"][-1] / samples
-    co_fraction = co["controller.guard_active"][-1] * 2.5e-4 / 3.0  # one count per 0.25 ms sub-step
+    co_fraction = co["controller.guard_active"][-1] * base.step / 3.0  # one count per sub-step, the step here
     assert 0.3 < ref_fraction < 0.8
     assert abs(ref_fraction - co_fraction) < 0.02, (ref_fraction, co_fraction)
     assert np.all(np.diff(ref["controller.guard_active"]) >= 0)

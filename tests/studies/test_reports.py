@@ -165,6 +165,7 @@ def test_the_guard_count_is_out_of_the_controller_sub_steps(algorithm, rate, ext
     base = scenario.load(PAPER)
     sc = base.with_changes(
         stop_time=1.0,
+        step=1e-3,  # 1000 steps (paper-sine ships 0.125 ms)
         algorithm=algorithm,
         extrapolation=extrapolation,
         rates={"controller": rate} if rate > 1 else {},

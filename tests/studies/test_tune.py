@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -24,6 +25,8 @@ def _short(tmp_path: Path, stop: float = 0.2) -> Path:
     text = PAPER.read_text().replace(
         'system = "paper-loop.ssd"', f'system = "{ROOT / "scenarios" / "paper-loop.ssd"}"'
     )
+    # at the 1 ms a tuning's base runs at (the shipped paper-sine holds its command at 0.125 ms)
+    text = re.sub(r"^step = .*$", "step = 1e-3", text, flags=re.M)
     path = tmp_path / "short.toml"
     path.write_text(text.replace("stop_time = 10.0", f"stop_time = {stop}"))
     return path

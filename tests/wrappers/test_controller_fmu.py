@@ -110,8 +110,8 @@ def test_the_controller_fmu_alone_gives_the_command_of_pneucosim_run(request, ki
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    run = pneucosim.run(
-        "scenarios/paper-sine.toml", stop_time=0.1, extrapolation="zoh",
+    run = pneucosim.run(  # at 1 ms, a row a step (paper-sine ships at 0.125 ms and records every 1 ms)
+        "scenarios/paper-sine.toml", stop_time=0.1, extrapolation="zoh", step=1e-3,
         parameters={"controller": {"variant": variant}},
     )  # fmt: skip
     folder = request.getfixturevalue("native_fmu_dir" if kind == "native" else "fmu_dir")

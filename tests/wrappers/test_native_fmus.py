@@ -396,7 +396,8 @@ def test_export_fmu_is_one_valid_fmu_without_python_equal_to_the_master(tmp_path
     assert validate_fmu(str(out)) == []
     inner = [n for n in zipfile.ZipFile(out).namelist() if n.startswith("resources/")]
     assert not any(n.endswith("slavemodule.txt") for n in inner), "a pythonfmu FMU is embedded"
-    sc = scenario.load(paper).with_changes(extrapolation="zoh", time_grid="products", stop_time=2.0)
+    sc = scenario.load(paper)  # at its step, exported with it, a row a step
+    sc = sc.with_changes(extrapolation="zoh", time_grid="products", stop_time=2.0, output_interval=sc.step)
     record = ["plant.z_s", "plant.zddot_s", "plant.P", "controller.u", "valve.mdot", "plant.RTF"]
     request = {"fmu": str(out), "step_ns": round(sc.step * 1e9), "steps": sc.n_steps, "outputs": record}
     theirs = clean_host.make("fmpy", ("fmpy", "numpy")).run("step", request, tmp_path)
@@ -444,11 +445,13 @@ def test_the_exported_ssp_of_native_fmus_runs_in_libcosim_bit_for_bit(tmp_path):
 
     text = _native_scenario(ROOT / "scenarios" / "paper-sine.toml", tmp_path).read_text()
     path = tmp_path / "native-zoh.toml"
-    path.write_text(
-        text.replace('extrapolation = "linear"', 'extrapolation = "zoh"').replace(
-            "stop_time = 10.0", "stop_time = 3.0"
-        )
+    assert "\ninterval = 1e-3\n" in text and "\nstep = 1.25e-4\n" in text
+    text = text.replace('extrapolation = "linear"', 'extrapolation = "zoh"')
+    # libcosim records every step: so does the run, at the shipped step
+    text = text.replace("stop_time = 10.0", "stop_time = 3.0").replace(
+        "\ninterval = 1e-3\n", "\ninterval = 1.25e-4\n"
     )
+    path.write_text(text)
     out, ssp = tmp_path / "run", tmp_path / "native.ssp"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
     assert main(["export-ssp", str(path), "--out", str(ssp)]) == 0
