@@ -57,16 +57,7 @@ def load(scenario, **changes) -> Scenario:
         raise ScenarioError(
             sc.path, [f"{k!r}: not a scenario field (allowed: {', '.join(sorted(fields))})" for k in unknown]
         )
-    if "parameters" in changes:
-        merged = {c: dict(v) for c, v in sc.parameters.items()}
-        for component, values in changes["parameters"].items():
-            if not isinstance(values, dict):
-                raise ScenarioError(sc.path, [f"parameters[{component!r}] = {values!r}: must be a dict"])
-            merged.setdefault(component, {}).update(values)
-        changes = {**changes, "parameters": merged}
-    if isinstance(changes.get("limits"), dict):
-        changes = {**changes, "limits": {**sc.limits, **changes["limits"]}}
-    return sc.with_changes(**changes)
+    return sc.with_merged(**changes)
 
 
 def run(

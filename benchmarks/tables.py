@@ -29,7 +29,7 @@ RESULTS = ROOT / "benchmarks" / "results"
 PAGES = (ROOT / "README.md", ROOT / "docs" / "performance.md")
 BENCHES = ("bench_master", "bench_scenario", "bench_native")
 #: benchmarks recorded for the figures they quote in prose (no table): ``--record`` copies one only when named
-RECORD_ONLY = ("bench_long_run",)
+RECORD_ONLY = ("bench_long_run", "bench_road_set")
 BLOCK = re.compile(r"(<!-- bench:performance:begin -->\n).*?(<!-- bench:performance:end -->)", re.S)
 NATIVE_BLOCK = re.compile(r"(<!-- bench:native:begin -->\n).*?(<!-- bench:native:end -->)", re.S)
 

@@ -208,8 +208,13 @@ def cmd_check(args) -> int:
     if tune.is_tuning_file(args.scenario):  # [[param]] tables: a tuning file, checked as `tune` checks it
         t = tune.load(args.scenario)
         print(
-            f"{args.scenario}: ok (tuning of {', '.join(p.name for p in t.params)} on {t.base.name}, about "
-            f"{t.budget} evaluations)"
+            f"{args.scenario}: ok (tuning of {', '.join(p.name for p in t.params)} on {t.base.name}"
+            + (
+                f" and {len(t.cases)} road case{'' if len(t.cases) == 1 else 's'} ({len(t.held_out)} held out)"
+                if t.cases or t.held_out
+                else ""
+            )
+            + f", about {t.budget} evaluations)"
         )
         return 0
     if sweep_file.is_sweep_file(args.scenario):

@@ -97,8 +97,31 @@ def cmd_tune(args) -> int:
     for label, r in (summary["runs"] or {}).items():
         print(f"  {label}: RMS acc. {r['rms_acceleration']:.4f} m/s², max RTF {r['max_rtf']:.2f}, "
               f"guard {100 * r['guard_fraction']:.1f} %")  # fmt: skip
+    _print_road_set(summary.get("road_set"))
     print(f"wrote {out / 'tuned.toml'}, {out / 'tuning.json'}, {out / 'convergence.png'}")
     return 0
+
+
+def _print_road_set(road_set: dict | None) -> None:
+    """The best candidate on each case of a road set beside the passive car, held-out cases apart."""
+    if not road_set:
+        return
+    from ..studies.limits import KINDS, SHORT  # lazy: as the studies are
+
+    def events(r: dict) -> str:
+        found = [f"{SHORT[e]} {r[k]}" for e, k, _ in KINDS if r.get(k)]
+        return ", ".join(found) or "no limit event"
+
+    for set_, title in (("case", "road set"), ("held_out", "held out (never seen by the search)")):
+        if road_set.get(set_):
+            print(f"  {title}: RMS acc. tuned / passive [m/s²]")
+        for name, row in (road_set.get(set_) or {}).items():
+            tuned, passive = row["tuned"], row["passive"]
+            if row["ratio"] is None:
+                print(f"    {name}: failed: {tuned.get('error', '')}")
+                continue
+            print(f"    {name}: {tuned['rms_acceleration']:.4f} / {passive['rms_acceleration']:.4f} = "
+                  f"{row['ratio']:.3f}; tuned: {events(tuned)}; passive: {events(passive)}")  # fmt: skip
 
 
 def _tuning(args):

@@ -81,6 +81,22 @@ class Scenario:
         """A copy with ``changes``, validated like a file."""
         return replace(self, **changes)
 
+    def with_merged(self, **changes) -> Scenario:
+        """``with_changes``, where ``parameters`` is merged per component into the scenario's and ``limits``
+        into its ``[limits]`` (the rest replaces): a change that names one parameter changes that one."""
+        if "parameters" in changes:
+            merged = {c: dict(v) for c, v in self.parameters.items()}
+            for component, values in changes["parameters"].items():
+                if not isinstance(values, dict):
+                    raise ScenarioError(
+                        self.path, [f"parameters[{component!r}] = {values!r}: must be a dict"]
+                    )
+                merged.setdefault(component, {}).update(values)
+            changes = {**changes, "parameters": merged}
+        if isinstance(changes.get("limits"), dict):
+            changes = {**changes, "limits": {**self.limits, **changes["limits"]}}
+        return self.with_changes(**changes)
+
     def problems(self) -> list[str]:
         """Every problem of this scenario as a whole (values in range, timing, compatible master options)."""
         return _value_problems(self) + _timing_problems(self) + _master_problems(self)

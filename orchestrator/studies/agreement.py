@@ -17,6 +17,7 @@ from pathlib import Path
 
 from . import cosim, metrics, reference
 from .compare import AGREEMENT_LIMIT
+from .doc_tables import rewrite
 
 BLOCK = re.compile(r"(<!-- agreement:begin -->\n).*?(<!-- agreement:end -->)", re.S)
 
@@ -72,11 +73,7 @@ def measure_all(root: Path, workers: int = 2) -> list[dict]:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     page = Path(argv[0]) if argv else Path("docs") / "results.md"
-    text = page.read_text()
-    new = render(text, measure_all(Path.cwd()))
-    if new != text:
-        page.write_text(new)
-    print("updated" if new != text else "current")
+    print(rewrite(page, lambda text: render(text, measure_all(Path.cwd()))))
     return 0
 
 

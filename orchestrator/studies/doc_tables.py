@@ -64,6 +64,16 @@ def render(text: str, tables: dict[str, str], prefix: str = "regress:") -> str:
     return text
 
 
+def rewrite(page: Path, render_page) -> str:
+    """Write ``page`` again as ``render_page(its text)`` where that changes it (every generated page's
+    command does): "updated" or "current"."""
+    text = page.read_text()
+    new = render_page(text)
+    if new != text:
+        page.write_text(new)
+    return "updated" if new != text else "current"
+
+
 def pages(root: Path = ROOT) -> dict[Path, list[str]]:
     out: dict[Path, list[str]] = {}
     for name, (page, *_) in TABLES.items():
@@ -74,11 +84,8 @@ def pages(root: Path = ROOT) -> dict[Path, list[str]]:
 def main(argv=None) -> int:
     root = Path.cwd()
     for page, names in pages(root).items():
-        text = page.read_text()
-        new = render(text, {n: measure(n, root) for n in names})
-        if new != text:
-            page.write_text(new)
-        print(f"{page.relative_to(root)}: {'updated' if new != text else 'current'}")
+        said = rewrite(page, lambda text, names=names: render(text, {n: measure(n, root) for n in names}))
+        print(f"{page.relative_to(root)}: {said}")
     return 0
 
 

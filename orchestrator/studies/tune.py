@@ -40,7 +40,7 @@ from ..engine.toml_file import (
     rules,
     unknown_keys,
 )
-from . import cosim
+from . import cosim, tune_cases
 from .tune_design import DESIGN_BOUNDS, is_design_weight
 
 #: name -> (low, high, log scale): where each gain of the controller is searched unless the spec says
@@ -69,6 +69,9 @@ class Param:
     low: float = key("low", rule=finite())
     high: float = key("high", rule=finite())
     log: bool = key("log", rule=boolean())
+    #: where the search starts (default: the base scenario's value); outside the hash of a tuning that
+    #: names none, so that the logs of earlier tunings still resume (``tune_search.context``)
+    start: float | None = key("start", None, rule=finite(), repr=False)
 
     def value(self, u: float) -> float:
         """The parameter at ``u`` in [0, 1] of its range."""
@@ -101,6 +104,10 @@ class Tuning:
     #: of work, not of time, so that a tuning proposes the same candidates on every machine; the shipped
     #: scenarios need at most about 30 000
     max_reference_steps: int = key("max_reference_steps", 250_000, rule=integer(1000, 10**9))
+    #: the road set (``tune_cases.py``): the cases every candidate is judged on besides the base, and the
+    #: held-out cases the best is judged on at the end
+    cases: tuple = key("case", ())
+    held_out: tuple = key("held_out", ())
     path: Path | None = field(default=None, compare=False)
 
     def population(self) -> int:
@@ -108,8 +115,9 @@ class Tuning:
         return max(4, min(8 * len(self.params), self.budget // 2))
 
 
-#: the tuning file's keys, top level and in each ``[[param]]`` (from the dataclasses)
-TOP_KEYS, PARAM_KEYS = file_keys(Tuning), file_keys(Param)
+#: the tuning file's keys, top level and in each ``[[param]]`` (from the dataclasses; ``road_set`` names a
+#: file of cases, read into ``cases`` and ``held_out``)
+TOP_KEYS, PARAM_KEYS = file_keys(Tuning) | {"road_set"}, file_keys(Param)
 #: the rules of the settings, file key -> ``Rule`` (declared with the fields); the command line's --budget,
 #: --seed and --min-adaptation obey the same
 RULES = rules(Tuning)
@@ -145,7 +153,11 @@ def _param(where: str, spec: dict, names: set, problems: list) -> Param | None:
             "and low > 0 on a log scale)"
         )
         return None
-    return Param(name, low, high, log)
+    start = given.get("start")
+    if start is not None and not low <= start <= high:
+        problems.append(f"{where}.start = {start!r}: must lie within the bounds [{low!r}, {high!r}]")
+        return None
+    return Param(name, low, high, log, start)
 
 
 def from_command_line(
@@ -213,6 +225,7 @@ def load(path, overrides: dict | None = None) -> Tuning:
     prms = [_param(f"param[{i}]", p, names, problems) for i, p in enumerate(raw)]
     settings = read_settings(Tuning, data, problems)  # each by its field's rule
     settings.update(read_settings(Tuning, _given(overrides), problems, label=_option))
+    settings["cases"], settings["held_out"] = tune_cases.read(data, path.parent, base_path, problems)
     if base_path is not None:  # checked against the base with what is valid of the rest
         good = [(i, p) for i, p in enumerate(prms) if p is not None]
         t = Tuning(base_path, tuple(p for _, p in good), path=path, **settings)

@@ -17,56 +17,108 @@ import operator
 import time
 
 from . import cosim, metrics, reference
+from .limits import COUNT_KEYS as LIMIT_KEYS
 from .tasks import materialise
 from .tune import Tuning, judged_runs
 from .tune_design import fmu_values
 
+#: what a run's judgement keeps of its metrics
+RUN_KEYS = ("rms_acceleration", "max_rtf", "max_abs_rsd_settled", "guard_fraction", "adaptation",
+            "ppf_violations", "complete")  # fmt: skip
+#: the controller's counters every judged run records beside the scenario's outputs
+COUNTERS = ("controller.guard_active_time", "controller.ppf_violations", "controller.thetaG_norm")
 
-def evaluate(p: dict, case: dict, t: Tuning) -> dict:
-    """One candidate, anywhere (a Dask task): its runs' metrics and score; never raises."""
+
+def evaluate(p: dict, case: dict, t: Tuning, baseline: dict | None = None) -> dict:
+    """One candidate, anywhere (a Dask task): its runs' metrics and score; never raises. ``baseline``: the
+    passive runs of a tuning with a road set (``evaluate_case``), which its score measures against."""
     t0 = time.perf_counter()
     row = {"case": case["case"], **case["values"], "status": "failed", "error": "", "score": None}
     try:
-        sc = cosim.load(materialise(p), build=False)
-        params = {k: dict(v) for k, v in sc.parameters.items()}
-        bound = params.setdefault(t.component, {})
-        bound.update(fmu_values(case["values"], bound))
-        adapts = bound.get("variant", "proposed") == "proposed"  # the one variant that adapts theta_G
-        record = tuple(
-            dict.fromkeys(
-                (
-                    *sc.record,
-                    "controller.guard_active_time",
-                    "controller.ppf_violations",
-                    "controller.thetaG_norm",
-                )
-            )
-        )
-        sc = sc.with_changes(parameters=params, record=record)
-        runs = {}
-        for label, (s, is_ref) in judged_runs(t, sc).items():
-            if is_ref:
-                r = reference.simulate(s, max_steps=t.max_reference_steps)
-            else:
-                r = cosim.simulate(s, build=False)
-            m = metrics.compute(r.signals)
-            m["complete"] = r.complete
-            after = r.signals["time"] >= t.settle
-            m["max_abs_rsd_settled"] = float(abs(r.signals["plant.RSD"][after]).max()) if after.any() else 0.0
-            m["guard_fraction"] = _guard_fraction(r.signals)
-            m["adaptation"] = _adaptation(r.signals) if adapts else None
-            runs[label] = {k: m.get(k) for k in ("rms_acceleration", "max_rtf", "max_abs_rsd_settled",
-                                                  "guard_fraction", "adaptation", "ppf_violations",
-                                                  "complete")}  # fmt: skip
-            if not r.complete:
-                runs[label]["error"] = r.error
-        row["runs"] = runs
-        row["score"], row["penalties"] = score(t, runs)
+        base = cosim.load(materialise(p), build=False)
+        sc = bind(t, base, case["values"])
+        # the one variant that adapts theta_G
+        adapts = sc.parameters.get(t.component, {}).get("variant", "proposed") == "proposed"
+        row["runs"] = {
+            label: judge(t, s, is_ref, adapts, limits=bool(t.cases))
+            for label, (s, is_ref) in judged_runs(t, sc).items()
+        }
+        if t.cases:
+            row["cases"] = {c.name: judge(t, bind(t, c.scenario(base), case["values"]), c.run == "reference",
+                                          adapts, limits=True) for c in t.cases}  # fmt: skip
+        row["score"], row["penalties"] = score(t, row["runs"], row.get("cases"), baseline)
         row["status"] = "ok"
     except Exception as exc:  # a candidate that breaks the loop is data: the worst score
         row["error"] = " ".join(str(exc).split())[:500]
     row["wall_time"] = time.perf_counter() - t0
     return row
+
+
+def evaluate_case(p: dict, item: dict, t: Tuning) -> dict:
+    """One case of a tuning's road set (a Dask task), never raising: ``item["name"]`` of the cases or
+    held-out cases (``item["set"]``; ``"base"``: the base scenario) with ``item["values"]`` bound, or with
+    the controller passive where those are None (its baseline). The base's baseline is its reference (its
+    co-simulation where the tuning has none)."""
+    t0 = time.perf_counter()
+    row = {"case": item["case"], "kind": item["kind"], "set": item["set"], "name": item["name"],
+           "status": "failed", "error": ""}  # fmt: skip
+    try:
+        base = cosim.load(materialise(p), build=False)
+        if item["set"] == "base":
+            sc, is_ref = base, t.reference
+        else:
+            c = next(
+                c
+                for c in getattr(t, "cases" if item["set"] == "case" else "held_out")
+                if c.name == item["name"]
+            )
+            sc, is_ref = c.scenario(base), c.run == "reference"
+        values = item["values"]
+        sc = bind(t, sc, values) if values is not None else bind(t, sc, {}, passive=True)
+        adapts = (
+            values is not None and sc.parameters.get(t.component, {}).get("variant", "proposed") == "proposed"
+        )
+        row["run"] = judge(t, sc, is_ref, adapts, limits=True)
+        row["status"] = "ok" if row["run"]["complete"] else "failed"
+    except Exception as exc:  # data, as a candidate's error is
+        row["error"] = " ".join(str(exc).split())[:500]
+    row["wall_time"] = time.perf_counter() - t0
+    return row
+
+
+def bind(t: Tuning, sc, values: dict, *, passive: bool = False):
+    """``sc`` with the tuned component's ``values`` bound over what the scenario binds (``passive``: the
+    controller passive instead) and the controller's counters recorded."""
+    params = {k: dict(v) for k, v in sc.parameters.items()}
+    bound = params.setdefault(t.component, {})
+    if passive:
+        bound["variant"] = "passive"
+    else:
+        bound.update(fmu_values(values, bound))
+    record = tuple(dict.fromkeys((*sc.record, *COUNTERS)))
+    return sc.with_changes(parameters=params, record=record)
+
+
+def judge(t: Tuning, s, is_ref: bool, adapts: bool, *, limits: bool = False) -> dict:
+    """One run of scenario ``s`` (the reference where ``is_ref``) as a tuning judges it: ``RUN_KEYS``, and
+    with ``limits`` the counts of the physical-limit events and the recorded samples they are counted of."""
+    if is_ref:
+        r = reference.simulate(s, max_steps=t.max_reference_steps)
+    else:
+        r = cosim.simulate(s, build=False)
+    m = metrics.compute(r.signals, limits=r.metadata.get("limits") if limits else None)
+    m["complete"] = r.complete
+    after = r.signals["time"] >= t.settle
+    m["max_abs_rsd_settled"] = float(abs(r.signals["plant.RSD"][after]).max()) if after.any() else 0.0
+    m["guard_fraction"] = _guard_fraction(r.signals)
+    m["adaptation"] = _adaptation(r.signals) if adapts else None
+    out = {k: m.get(k) for k in RUN_KEYS}
+    if limits:
+        out.update({k: m.get(k, 0) for k in LIMIT_KEYS})
+        out["samples"] = int(len(r.signals["time"]))
+    if not r.complete:
+        out["error"] = r.error
+    return out
 
 
 def _guard_fraction(signals) -> float:
@@ -92,8 +144,11 @@ def _sum(values) -> float:
     return functools.reduce(operator.add, values, 0.0)
 
 
-def score(t: Tuning, runs: dict) -> tuple[float, dict]:
-    """The robust score of a candidate's runs (lower is better) and its penalties."""
+def score(
+    t: Tuning, runs: dict, cases: dict | None = None, baseline: dict | None = None
+) -> tuple[float, dict]:
+    """The robust score of a candidate's runs (lower is better) and its penalties; with a road set, over its
+    ``cases`` too, measured against the passive ``baseline`` (``road_score``)."""
     if not all(r["complete"] and r["rms_acceleration"] is not None for r in runs.values()):
         return FAILED, {"failed": 1.0}
     rms = [r["rms_acceleration"] for r in runs.values()]
@@ -111,4 +166,30 @@ def score(t: Tuning, runs: dict) -> tuple[float, dict]:
             if r.get("adaptation", 0.0) is not None
         ),
     }
-    return worst + 10.0 * _sum(pen.values()), pen
+    if not t.cases:
+        return worst + 10.0 * _sum(pen.values()), pen
+    return road_score(t, runs, cases or {}, baseline, pen)
+
+
+def road_score(t: Tuning, runs: dict, cases: dict, baseline: dict, pen: dict) -> tuple[float, dict]:
+    """The score over a road set: the mean over the base and the cases of the RMS body acceleration relative
+    to the passive car's on the same road (the base's worst of its runs), plus ``10 x`` the penalties: the
+    base's (``score``), each case's guard above ``max_guard_fraction``, each ratio above 1 (worse than
+    passive), and each physical-limit event of a kind the passive car has none of on that road: ``0.1`` plus
+    the fraction of the run's samples in it. A limit the passive car reaches too is the road's doing."""
+    if not all(c["complete"] and c["rms_acceleration"] is not None for c in cases.values()):
+        return FAILED, {"failed": 1.0}
+    passive = {"base": baseline["base"][""], **baseline["case"]}
+    judged = {"base": {**max(runs.values(), key=lambda r: r["rms_acceleration"]),
+                       **{k: max(r[k] / r["samples"] for r in runs.values()) for k in LIMIT_KEYS}}}  # fmt: skip
+    judged.update({n: {**c, **{k: c[k] / c["samples"] for k in LIMIT_KEYS}} for n, c in cases.items()})
+    ratios = [judged[n]["rms_acceleration"] / passive[n]["rms_acceleration"] for n in judged]
+    pen = {
+        **pen,
+        "case_guard": _sum(max(0.0, c["guard_fraction"] - t.max_guard_fraction) for c in cases.values()),
+        "passive": _sum(max(0.0, q - 1.0) for q in ratios),
+        "limits": _sum(
+            0.1 + judged[n][k] for n in judged for k in LIMIT_KEYS if judged[n][k] > 0 and not passive[n][k]
+        ),
+    }
+    return _sum(ratios) / len(ratios) + 10.0 * _sum(pen.values()), pen

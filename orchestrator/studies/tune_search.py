@@ -13,13 +13,11 @@ import sys
 from pathlib import Path
 
 from ...controller import lqr
-from ..engine import toml_file
 from . import cosim
-from .paper_figures import pyplot
 from .tasks import run_tasks, scenario_payload
 from .tune import Tuning
-from .tune_design import fmu_values, is_design_weight
-from .tune_score import FAILED, evaluate
+from .tune_output import convergence_plot, write_scenario
+from .tune_score import FAILED, evaluate, evaluate_case
 
 LOG = "evaluations.jsonl"
 
@@ -30,7 +28,13 @@ def context(t: Tuning, p: dict) -> str:
     for name in sorted(p["fmus"]):
         h.update(name.encode() + hashlib.sha256(p["fmus"][name]).digest())
     h.update(p["ssd_text"].encode() + p["scenario_text"].encode())
-    spec = {k: v for k, v in vars(t).items() if k not in ("base", "path", "budget")}
+    # a tuning without a road set hashes as it did before there were road sets; the held-out cases change
+    # no evaluation
+    spec = {k: v for k, v in vars(t).items() if k not in ("base", "path", "budget", "held_out")}
+    if not t.cases:
+        del spec["cases"]
+    if any(prm.start is not None for prm in t.params):
+        spec["start"] = [prm.start for prm in t.params]
     h.update(json.dumps(spec, sort_keys=True, default=repr).encode())
     return h.hexdigest()[:16]
 
@@ -76,7 +80,7 @@ def _start(t: Tuning, base_values: dict):
     """The base scenario's values of the tuned parameters as a point of the unit cube (clipped)."""
     x = []
     for prm in t.params:
-        v = min(max(float(base_values[prm.name]), prm.low), prm.high)
+        v = min(max(float(base_values[prm.name] if prm.start is None else prm.start), prm.low), prm.high)
         u = (
             (math.log(v / prm.low) / math.log(prm.high / prm.low))
             if prm.log
@@ -92,20 +96,54 @@ class _Generations:
 
     def __init__(self, t: Tuning, ctx: str, p: dict, done: dict, out_dir: Path, **cluster):
         self.t, self.ctx, self.p, self.done, self.out_dir, self.cluster = t, ctx, p, done, out_dir, cluster
+        self.baseline = None  #: the road set's passive runs (``road_cases``), for the score
         self.history: list[dict] = []
         self.best, self.generation, self.run_now, self.last_run = None, 0, 0, 0
+
+    def run(self, todo: list, task: tuple) -> None:
+        """Run ``todo``'s cases as ``task``, each finished row appended to the log at once."""
+        if not todo:
+            return
+        with open(self.out_dir / LOG, "a") as log:
+            for row in run_tasks(self.p, todo, task, progress=None, **self.cluster):
+                row["context"] = self.ctx
+                log.write(json.dumps(row) + "\n")
+                log.flush()
+                self.done[row["case"]] = row
+
+    def road_cases(self, kind: str, values: dict | None, sets=("base", "case", "held_out")) -> dict:
+        """The road set's runs with ``values`` bound (None: the passive baseline), those not in the log run
+        now: ``{set: {name: run}}`` (the base's name is "")."""
+        t = self.t
+        named = {"base": [""], "case": [c.name for c in t.cases], "held_out": [c.name for c in t.held_out]}
+        items = []
+        for set_ in sets:
+            for name in named[set_]:
+                key = json.dumps([self.ctx, kind, set_, name, values], sort_keys=True)
+                items.append({"case": f"{kind}-{hashlib.sha256(key.encode()).hexdigest()[:12]}", "kind": kind,
+                              "set": set_, "name": name, "values": values})  # fmt: skip
+        self.run([i for i in items if i["case"] not in self.done], (evaluate_case, t))
+        out: dict = {s: {} for s in sets}
+        for i in items:
+            row = self.done[i["case"]]
+            error = row.get("error") or (row.get("run") or {}).get("error", "")
+            if row["status"] != "ok" and values is None:  # no baseline, no score
+                raise TuningFailed(
+                    0, f"{kind} run of {i['set']} {i['name'] or t.base.name!r}: {error}", what=kind
+                )
+            out[i["set"]][i["name"]] = row.get("run") or {
+                "complete": False,
+                "rms_acceleration": None,
+                "error": error,
+            }
+        return out
 
     def __call__(self, _func, xs) -> list[float]:
         cases = [_case(self.t, self.ctx, x) for x in xs]
         todo = list({c["case"]: c for c in cases if c["case"] not in self.done}.values())
         self.run_now += len(todo)
-        if todo:
-            with open(self.out_dir / LOG, "a") as log:
-                for row in run_tasks(self.p, todo, (evaluate, self.t), progress=None, **self.cluster):
-                    row["context"] = self.ctx
-                    log.write(json.dumps(row) + "\n")
-                    log.flush()
-                    self.done[row["case"]] = row
+        task = (evaluate, self.t) if self.baseline is None else (evaluate, self.t, self.baseline)
+        self.run(todo, task)
         scores = []
         for c in cases:
             row = self.done[c["case"]]
@@ -156,6 +194,11 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, 
     base_values.update({f"lqr_{k}": v for k, v in lqr.WEIGHTS.items()})  # the LQR's design weights
     base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
     g = _Generations(t, ctx, p, _read_log(out_dir / LOG, ctx), out_dir, workers=workers, scheduler=scheduler)
+    if t.cases:
+        if not quiet:
+            print(f"  the road set's passive baseline: the base, {len(t.cases)} cases, {len(t.held_out)} held out",
+                  file=sys.stderr, flush=True)  # fmt: skip
+        g.baseline = g.road_cases("baseline", None)
 
     def generation(func, xs):
         try:
@@ -179,20 +222,41 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, 
             (out_dir / name).unlink(missing_ok=True)
         raise TuningFailed(len(g.history), _first_error(failed))
     summary = _summary(t, g, str(res.message))
+    if t.cases:
+        summary["road_set"] = _road_summary(t, g, summary["best"], quiet)
     (out_dir / "tuning.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-    convergence_plot(g.history, out_dir / "convergence.png")
+    convergence_plot(g.history, out_dir / "convergence.png", road_set=bool(t.cases))
     write_scenario(t, summary["best"], out_dir / "tuned.toml", score=summary["score"])
     return summary
 
 
-class TuningFailed(RuntimeError):
-    """Every evaluation of a tuning failed: there is no tuned scenario to write (``tune`` exits 1)."""
+def _road_summary(t: Tuning, g: _Generations, best: dict, quiet: bool) -> dict:
+    """The best candidate on the road set, held-out cases run now, beside the passive car: per set and name,
+    both runs and their ratio of RMS body acceleration."""
+    if t.held_out and not quiet:
+        print(f"  the best on {len(t.held_out)} held-out cases", file=sys.stderr, flush=True)
+    tuned = g.best.get("cases") or {}
+    held = g.road_cases("held_out", best, sets=("held_out",))["held_out"] if t.held_out else {}
+    out: dict = {}
+    for set_, runs in (("case", tuned), ("held_out", held)):
+        out[set_] = {}
+        for name, r in runs.items():
+            p_ = g.baseline[set_][name]
+            ratio = r["rms_acceleration"] / p_["rms_acceleration"] if r.get("rms_acceleration") else None
+            out[set_][name] = {"tuned": r, "passive": p_, "ratio": ratio}
+    return out
 
-    def __init__(self, n: int, error: str):
-        super().__init__(
-            f"every one of the {n} evaluations failed, so no tuned.toml was written; the first error: "
-            f"{error or 'none recorded'}"
-        )
+
+class TuningFailed(RuntimeError):
+    """Every evaluation of a tuning failed (or a run of its passive baseline did): there is no tuned scenario
+    to write (``tune`` exits 1)."""
+
+    def __init__(self, n: int, error: str, what: str = "evaluations"):
+        if what == "evaluations":
+            text = f"every one of the {n} evaluations failed"
+        else:
+            text = f"a {what} run of the road set failed"
+        super().__init__(f"{text}, so no tuned.toml was written; the first error: {error or 'none recorded'}")
 
 
 def _failed(row: dict) -> bool:
@@ -227,70 +291,3 @@ def _search(t: Tuning, pop: int, base_values: dict, generation):
         tol=0.0,
         atol=0.0,
     )
-
-
-def convergence_plot(history: list[dict], path: Path) -> Path:
-    plt = pyplot()
-    scores = [r["score"] if r.get("score") is not None else FAILED for r in history]
-    best, b = [], math.inf
-    for s in scores:
-        b = min(b, s)
-        best.append(b)
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    ax.semilogy(
-        range(1, len(scores) + 1), [min(s, FAILED) for s in scores], ".", ms=3, alpha=0.4, label="candidate"
-    )
-    ax.semilogy(range(1, len(best) + 1), best, "-", lw=1.5, label="best so far")
-    ax.set_xlabel("evaluation")
-    ax.set_ylabel("robust score (worst RMS acc. + penalties)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} as TOML")
-
-
-def _toml_tables(data: dict, prefix: str = "") -> list[str]:
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
-    for k, v in data.items():
-        if isinstance(v, dict):
-            name = f"{prefix}{k}"
-            sub = _toml_tables(v, name + ".")
-            if any(not isinstance(x, dict) for x in v.values()):
-                lines += ["", f"[{name}]"]
-            lines += sub
-    return lines
-
-
-def write_scenario(t: Tuning, values: dict, path: Path, *, score: float) -> Path:
-    """The base scenario with the tuned values, as a scenario file at ``path`` (its system path rewritten
-    relative to ``path``)."""
-    data = toml_file.read(t.base, "scenario file")
-    system = (Path(t.base).parent / data["system"]).resolve()
-    data["system"] = os.path.relpath(system, Path(path).resolve().parent)
-    bound = data.setdefault("parameters", {}).setdefault(t.component, {})
-    bound.update(fmu_values(values, bound))
-    data["description"] = f"{data.get('description', t.base.stem)}; tuned by pneucosim tune"
-    head = [
-        f"# {Path(t.base).name} with {', '.join(values)} tuned by `pneucosim tune` (robust score {score:.4g}:",
-        "# worst RMS body acceleration of co-simulation at h and h/4 and the reference, plus penalties)",
-    ]
-    weights = {k: v for k, v in values.items() if is_design_weight(k)}
-    if weights:  # the gains above are the Riccati design of these weights (controller/lqr.py)
-        head.append("# the LQR's gains lqr_k1..6 designed from the weights " + ", ".join(
-            f"{k[4:]} = {v!r}" for k, v in weights.items()))  # fmt: skip
-    Path(path).write_text("\n".join(head + _toml_tables(data)) + "\n")
-    return Path(path)

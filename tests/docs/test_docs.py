@@ -92,6 +92,19 @@ def test_the_agreement_of_every_shipped_scenario_is_current():
     )
 
 
+@pytest.mark.integration
+def test_a_row_of_the_road_set_table_is_current():
+    """One row of docs/tuning.md's road-set table recomputed (the whole table takes minutes: its script)."""
+    from pneucosim.orchestrator.studies import road_table
+
+    rows = road_table.measure_all(ROOT, only={"sine 2 Hz"})
+    block = road_table.BLOCK.search((ROOT / "docs" / "tuning.md").read_text()).group(0)
+    assert road_table.row("sine 2 Hz", "case", rows[("case", "sine 2 Hz")]) in block.splitlines(), (
+        "run: python -m pneucosim.orchestrator.studies.road_table docs/tuning.md"
+    )
+    assert len(block.splitlines()) == 2 + 2 + len(road_table.cases(ROOT)), "a row per case, and the header"
+
+
 def test_the_comparison_block_lives_on_the_results_page_only():
     assert "<!-- compare:paper-sine:begin -->" in RESULTS_PAGE.read_text()
     for page in PAGES:

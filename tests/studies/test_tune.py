@@ -257,7 +257,10 @@ _K1 = '[[param]]\nname = "k1"\n'
         ),
         # once accepted
         ('[[param]]\nname = "k1"\nlog = "no"\n', "param[0].log = 'no': must be true or false"),
-        ('[[param]]\nname = "k1"\nlwo = 2.0\n', "param[0].lwo: unknown key (allowed: high, log, low, name)"),
+        (
+            '[[param]]\nname = "k1"\nlwo = 2.0\n',
+            "param[0].lwo: unknown key (allowed: high, log, low, name, start)",
+        ),
         (_K1 + _K1, "param[1].name = 'k1': 'k1' is tuned twice"),
         ("max_spread = nan\n" + _K1, "max_spread = nan: must be a finite number >= 0"),
         ("min_adaptation = -1\n" + _K1, "min_adaptation = -1: must be a finite number >= 0"),
@@ -295,8 +298,8 @@ def test_every_problem_of_a_tuning_file_is_listed_at_once(tmp_path):
     with pytest.raises(ScenarioError) as info:
         tune.load(spec, {"budget": 2})
     assert info.value.problems == [
-        "budgit: unknown key (allowed: base, budget, finer, max_guard_fraction, max_reference_steps, max_spread, "
-        "min_adaptation, param, reference, seed)",
+        "budgit: unknown key (allowed: base, budget, case, finer, held_out, max_guard_fraction, max_reference_steps, "
+        "max_spread, min_adaptation, param, reference, road_set, seed)",
         "param[0].log = 'no': must be true or false",
         "param[2].name = 'k1': 'k1' is tuned twice (each parameter once)",
         "param[3]: k2: bounds [0.0, 300.0] (log) are empty (need low < high, and low > 0 on a log scale)",
@@ -322,7 +325,7 @@ def test_every_problem_of_one_param_table_is_listed_not_only_its_first(tmp_path)
     with pytest.raises(ScenarioError) as info:
         tune.load(spec)
     assert info.value.problems == [
-        "param[0].lwo: unknown key (allowed: high, log, low, name)",
+        "param[0].lwo: unknown key (allowed: high, log, low, name, start)",
         "param[0].low = 'abc': must be a finite number",
         "param[0].high = nan: must be a finite number",
         "param[0].log = 1: must be true or false",

@@ -1,0 +1,112 @@
+"""The shipped controllers on the road set, beside the passive car: each case judged as a road-set tuning
+judges it (``tune_score.judge``: the case's run, its RMS body acceleration and physical-limit events).
+
+    python -m pneucosim.orchestrator.studies.road_table [docs/tuning.md]      # from the repository root
+
+rewrites the page's ``<!-- road-set:begin -->`` ... ``<!-- road-set:end -->`` block (about 4 minutes on 2
+cores); a test recomputes one row of it.
+"""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from . import cosim, doc_tables, tune_cases
+from .limits import KINDS, SHORT
+from .tune import Tuning
+from .tune_score import bind, judge
+
+BLOCK = doc_tables.block("road-set", prefix="")
+ROAD_SET = Path("scenarios") / "tunings" / "road-set.toml"
+#: column -> the scenario whose controller it runs (None: passive, on the first one's roads)
+CONTROLLERS = {
+    "passive": ("paper-sine-tuned.toml", None),
+    "proposed, tuned on paper-sine": ("paper-sine-tuned.toml", {}),
+    "fair LQR, tuned on paper-sine": ("paper-sine-lqr-tuned.toml", {}),
+}
+
+
+def cases(root: Path, road_set: Path = ROAD_SET) -> list[tuple[str, tune_cases.Case]]:
+    """``(set, case)`` of the road set file, its cases first, then the held-out ones."""
+    problems: list = []
+    found, held = tune_cases.read({"road_set": road_set.name}, root / road_set.parent, None, problems)
+    if problems:
+        raise ValueError("; ".join(problems))
+    return [("case", c) for c in found] + [("held_out", c) for c in held]
+
+
+def measure(root: Path, column: str, case: tune_cases.Case) -> dict:
+    """One controller on one case: ``judge``'s metrics."""
+    base_name, values = CONTROLLERS[column]
+    base = cosim.load(root / "scenarios" / base_name, build=False)
+    t = Tuning(base.path, ())
+    sc = case.scenario(base)
+    sc = bind(t, sc, values) if values is not None else bind(t, sc, {}, passive=True)
+    adapts = sc.parameters.get("controller", {}).get("variant", "proposed") == "proposed"
+    return judge(t, sc, case.run == "reference", adapts, limits=True)
+
+
+def _measure(job):
+    return measure(*job)
+
+
+def measure_all(root: Path, workers: int = 2, only=None) -> dict:
+    """``{(set, case name): {column: metrics}}`` over the road set (``only``: these case names)."""
+    jobs = [(s, c, col) for s, c in cases(root) if only is None or c.name in only for col in CONTROLLERS]
+    cosim.load(root / "scenarios" / "paper-sine-tuned.toml")  # the FMUs built once, before the workers
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        results = list(pool.map(_measure, [(root, col, c) for _, c, col in jobs]))
+    out: dict = {}
+    for (s, c, col), m in zip(jobs, results):
+        out.setdefault((s, c.name), {})[col] = m
+    return out
+
+
+def events(m: dict, passive: dict) -> str:
+    """The limit events of a run, those the passive car has none of in bold."""
+    found = []
+    for e, key, _ in KINDS:
+        if m.get(key):
+            text = f"{SHORT[e]} {m[key]}"
+            found.append(text if passive.get(key) else f"**{text}**")
+    return ", ".join(found)
+
+
+def row(name: str, set_: str, ms: dict) -> str:
+    passive = ms["passive"]
+    cells = [f"{name}{' (held out)' if set_ == 'held_out' else ''}"]
+    for col in CONTROLLERS:
+        m = ms[col]
+        if not m["complete"]:
+            cells.append("failed")
+            continue
+        text = f"{m['rms_acceleration']:.3f}"
+        if col != "passive":
+            q = m["rms_acceleration"] / passive["rms_acceleration"]
+            text += f" ({q:.2f}×)" if q <= 1.0 else f" (**{q:.2f}×**)"
+        ev = events(m, passive)
+        cells.append(text + (f"; {ev}" if ev else ""))
+    return "| " + " | ".join(cells) + " |"
+
+
+def table(rows: dict) -> str:
+    lines = ["| case | " + " | ".join(CONTROLLERS) + " |", "|---" * (len(CONTROLLERS) + 1) + "|"]
+    lines += [row(name, s, ms) for (s, name), ms in rows.items()]
+    return "\n".join(lines)
+
+
+def render(text: str, rows: dict) -> str:
+    return doc_tables.render(text, {"road-set": table(rows)}, prefix="")
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    page = Path(argv[0]) if argv else Path("docs") / "tuning.md"
+    print(doc_tables.rewrite(page, lambda text: render(text, measure_all(Path.cwd()))))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
