@@ -73,8 +73,9 @@ def read(data: dict, folder: Path, base_path: Path | None, problems: list) -> tu
         tables[k] += _tables(data, k, k, problems)
     base = None
     if base_path is not None:
-        try:
-            base = cosim.load(base_path, build=False)
+        try:  # its FMUs built first where missing or stale, as the tuning's own check of the base does
+            base = cosim.load(base_path)
+            cosim.load_system(base)
         except ScenarioError:  # the tuning reports the base's own problems
             base = None
     names: set = set()
