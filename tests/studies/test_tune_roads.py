@@ -161,3 +161,25 @@ parameters.road = { frequency = 3.0 }
     assert main(["tune", str(spec), "--workers", "1", "--out", str(out)]) == 0
     assert (out / "evaluations.jsonl").read_text().count("\n") == len(rows)
     assert json.loads((out / "tuning.json").read_text())["road_set"] == summary["road_set"]
+
+
+@pytest.mark.integration
+def test_a_road_set_tuning_checks_on_a_checkout_whose_fmus_are_not_built(tmp_path, monkeypatch, capsys):
+    # a fresh checkout: the system's FMU folder is empty until something builds it; the cases are checked
+    # against the base's FMUs, so these are built first (before, every case read "no such FMU file")
+    from pneucosim.fmus.wrappers import builder
+
+    scenarios, build = tmp_path / "scenarios", tmp_path / "fmus" / "build"
+    scenarios.mkdir()
+    build.mkdir(parents=True)
+    (scenarios / "paper-loop.ssd").write_text((ROOT / "scenarios" / "paper-loop.ssd").read_text())
+    _short(scenarios).write_text(_short(tmp_path).read_text().replace(str(ROOT / "scenarios") + "/", ""))
+    spec = scenarios / "t.toml"
+    spec.write_text(
+        'base = "short.toml"\nbudget = 8\n[[param]]\nname = "k1"\n'
+        '[[case]]\nname = "2 Hz"\nparameters.road = { frequency = 2.0 }\n'
+    )
+    monkeypatch.setattr(builder, "DEFAULT_OUT", build)
+    assert main(["check", str(spec)]) == 0, capsys.readouterr()
+    assert "and 1 road case (0 held out)" in capsys.readouterr().out
+    assert sorted(p.name for p in build.glob("*.fmu")) == sorted(f"{s.model}.fmu" for s in builder.FMUS)
