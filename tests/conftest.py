@@ -40,8 +40,8 @@ def pytest_sessionfinish(session, exitstatus):
 
 
 def pytest_unconfigure(config):
-    """Leave without running the pythonfmu binaries' static destructors, which can abort the interpreter's
-    shutdown after numpy was imported inside an FMU (see orchestrator.cli.entry); pytest's report is out."""
+    """Leave without running the FMU binaries' static destructors, as the command does (see
+    orchestrator.cli.entry; engine/pythonfmu_state.py is the cause found, fixed); pytest's report is out."""
     import os
     import sys
 

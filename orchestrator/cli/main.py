@@ -249,9 +249,10 @@ def entry() -> None:
     exits 130 without a traceback. Before that, the interpreter's own start-up (``site``) is Python's: see
     docs/troubleshooting.md.
 
-    A pythonfmu binary's static destructors can abort the interpreter's shutdown ("free(): corrupted unsorted
-    chunks") once numpy was imported inside it; the work is done and written by then, so the process ends
-    with ``os._exit`` and the command's own exit status.
+    A pythonfmu binary's static destructors could abort the interpreter's shutdown ("corrupted double-linked
+    list"); the master now releases what they would release twice (engine/pythonfmu_state.py). Other
+    FMUs' destructors are not ours to trust, and the work is done and written by then, so the process
+    still ends with ``os._exit`` and the command's own exit status.
     """
     for s in _SIGNALS:  # (already so if the console script imported this module)
         signal.signal(s, _leave_at_once)

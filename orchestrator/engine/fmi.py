@@ -31,6 +31,7 @@ from fmpy.fmi2 import (
 
 from .archive import check_archive
 from .errors import CosimError
+from .pythonfmu_state import release_python_state
 from .runfolder import extraction_prefix, remove_dead_extractions
 
 
@@ -100,6 +101,8 @@ class FmuSlave:
         self._instantiated = False
         self._terminated = False
         self._fatal = False
+        #: a pythonfmu binary, whose interpreter state is released with its instance (``pythonfmu_state``)
+        self._pythonfmu = (self.md.generationTool or "").startswith("PythonFMU")
         try:
             extract(str(self.path), str(self._dir))
             self.fmu = FMU2Slave(
@@ -285,6 +288,8 @@ class FmuSlave:
                 # free the instance but keep the shared library loaded: unloading a pythonfmu binary while
                 # the interpreter still holds objects it created corrupts the heap at exit (seen once here)
                 self.fmu.fmi2FreeInstance(self.c)
+                if self._pythonfmu:
+                    release_python_state(self.fmu.dll)
         finally:
             shutil.rmtree(self._dir, ignore_errors=True)
             _LOGS.pop(getattr(self, "_env", None), None)

@@ -210,3 +210,25 @@ def test_memory_does_not_grow_with_simulated_time(tmp_path):
         peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
     assert peaks[1] < peaks[0] * 1.2 + 1e6, peaks
+
+
+def _vm_size_mib() -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmSize:"):
+            return int(line.split()[1]) // 1024
+    raise AssertionError("no VmSize in /proc/self/status")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="reads /proc/self/status (Linux)")
+def test_a_freed_pythonfmu_instance_leaves_no_interpreter_state_behind():
+    """pythonfmu's binary keeps its interpreter state, and the worker thread that state joins, until the
+    state is released: left to the exit, it is released twice there (the abort at exit of
+    engine/pythonfmu_state.py), and until then each instance keeps its worker's 8 MiB stack mapped. Freed
+    with its instance, ten instances add about the size of their ten copies of the binary (3 MiB here);
+    without it, 83 MiB, a stack per instance."""
+    road = BUILD / "RoadProfile.fmu"
+    FmuSlave(road, "road").close()  # the first: the libraries it needs, Python modules, the stack cache
+    before = _vm_size_mib()
+    for i in range(10):
+        FmuSlave(road, f"road{i}").close()
+    assert _vm_size_mib() - before < 40  # a stack per instance would be 80
