@@ -172,6 +172,15 @@ def long_run_figures(data: dict) -> dict:
     }
 
 
+def _all_but_the_machine(data: dict) -> dict:
+    """What a benchmark without a figure function of its own quotes: everything but the machine's facts."""
+    return {k: v for k, v in data.items() if k != "machine"}
+
+
+#: a ``RECORD_ONLY`` benchmark's quoted figures, where they are not all of its JSON but the machine
+QUOTED = {"bench_long_run": long_run_figures}
+
+
 def record_only(name: str, results: Path = RESULTS, recorded: Path = RECORDED) -> bool:
     """Copy ``RECORD_ONLY`` benchmark ``name`` from ``results`` to ``recorded`` where its quoted figures
     changed (or nothing is recorded yet); whether it copied. ``FileNotFoundError`` names a missing result."""
@@ -180,7 +189,8 @@ def record_only(name: str, results: Path = RESULTS, recorded: Path = RECORDED) -
         old = json.loads((recorded / f"{name}.json").read_text())
     except FileNotFoundError:
         old = None
-    if old is not None and long_run_figures(old) == long_run_figures(new):
+    quoted = QUOTED.get(name, _all_but_the_machine)
+    if old is not None and quoted(old) == quoted(new):
         return False
     recorded.mkdir(exist_ok=True)
     shutil.copyfile(results / f"{name}.json", recorded / f"{name}.json")
