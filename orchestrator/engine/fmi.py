@@ -285,8 +285,8 @@ class FmuSlave:
                 self._instantiated = False
             if self._instantiated:
                 self._instantiated = False
-                # free the instance but keep the shared library loaded: unloading a pythonfmu binary while
-                # the interpreter still holds objects it created corrupts the heap at exit (seen once here)
+                # free the instance; the shared library stays loaded (a pythonfmu binary cannot be unloaded:
+                # its C++ unique symbols make dlclose a no-op), so its state is released here instead
                 self.fmu.fmi2FreeInstance(self.c)
                 if self._pythonfmu:
                     release_python_state(self.fmu.dll)
