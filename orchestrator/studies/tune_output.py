@@ -73,7 +73,9 @@ def write_scenario(t: Tuning, values: dict, path: Path, *, score: float) -> Path
     data["system"] = os.path.relpath(system, Path(path).resolve().parent)
     bound = data.setdefault("parameters", {}).setdefault(t.component, {})
     bound.update(fmu_values(values, bound))
-    data["description"] = f"{data.get('description', t.base.stem)}; tuned by pneucosim tune"
+    described = data.get("description", t.base.stem)
+    tag = "tuned by pneucosim tune"  # once, where the base is itself a tuned scenario
+    data["description"] = described if described.endswith(tag) else f"{described}; {tag}"
     head = [
         f"# {Path(t.base).name} with {', '.join(values)} tuned by `pneucosim tune` (robust score {score:.4g}:",
         "# worst RMS body acceleration of co-simulation at h and h/4 and the reference, plus penalties)"

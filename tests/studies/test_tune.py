@@ -550,3 +550,17 @@ def test_any_tuning_file_is_accepted_in_range_or_refused_with_its_problems(tmp_p
 
     check()
     assert seen["accepted"] >= 5 and seen["refused"] >= 100, seen
+
+
+def test_a_tuned_scenario_of_a_tuned_base_says_tuned_once(tmp_path):
+    """``tuned.toml`` of a base that is itself a tuning's result (the road-set tunings start from one)."""
+    from pneucosim.orchestrator.engine import toml_file
+    from pneucosim.orchestrator.studies import tune_output
+
+    base = ROOT / "scenarios" / "paper-sine-tuned.toml"
+    once = tune_output.write_scenario(tune.Tuning(base, ()), {"k1": 2.0}, tmp_path / "once.toml", score=1.0)
+    twice = tune_output.write_scenario(tune.Tuning(once, ()), {"k1": 3.0}, tmp_path / "twice.toml", score=1.0)
+    for path in (once, twice):
+        data = toml_file.read(path, "scenario file")
+        assert data["description"].count("tuned by pneucosim tune") == 1, data["description"]
+        assert data["parameters"]["controller"]["k1"] == (2.0 if path == once else 3.0)
