@@ -1,9 +1,11 @@
 """The shipped controllers on the road set, beside the passive car: each case judged as a road-set tuning
-judges it (``tune_score.judge``: the case's run, its RMS body acceleration and physical-limit events).
+judges it (``tune_score.judge``: the case's run, its RMS body acceleration, physical-limit events and the
+share of the run with the ``theta_G`` guard on). The columns are the tunings of the paper road and those of
+the road set (``scenarios/tunings/results/roads-*-tuned.toml``).
 
     python -m pneucosim.orchestrator.studies.road_table [docs/tuning.md]      # from the repository root
 
-rewrites the page's ``<!-- road-set:begin -->`` ... ``<!-- road-set:end -->`` block (about 4 minutes on 2
+rewrites the page's ``<!-- road-set:begin -->`` ... ``<!-- road-set:end -->`` block (about 7 minutes on 2
 cores); a test recomputes one row of it.
 """
 
@@ -19,12 +21,16 @@ from .tune import Tuning
 from .tune_score import bind, judge
 
 BLOCK = doc_tables.block("road-set", prefix="")
+#: the guard's share of the run a tuning allows (``Tuning.max_guard_fraction``'s default): above it, in bold
+MAX_GUARD = Tuning.max_guard_fraction
 ROAD_SET = Path("scenarios") / "tunings" / "road-set.toml"
 #: column -> the scenario whose controller it runs (None: passive, on the first one's roads)
 CONTROLLERS = {
     "passive": ("paper-sine-tuned.toml", None),
     "proposed, tuned on paper-sine": ("paper-sine-tuned.toml", {}),
     "fair LQR, tuned on paper-sine": ("paper-sine-lqr-tuned.toml", {}),
+    "proposed, tuned on the road set": ("tunings/results/roads-proposed-tuned.toml", {}),
+    "fair LQR, tuned on the road set": ("tunings/results/roads-lqr-tuned.toml", {}),
 }
 
 
@@ -87,6 +93,9 @@ def row(name: str, set_: str, ms: dict) -> str:
             q = m["rms_acceleration"] / passive["rms_acceleration"]
             text += f" ({q:.2f}×)" if q <= 1.0 else f" (**{q:.2f}×**)"
         ev = events(m, passive)
+        if m.get("guard_fraction"):  # the theta_G guard, of the controller that adapts it
+            g = f"guard {100 * m['guard_fraction']:.0f} %"
+            ev = ", ".join(filter(None, (ev, g if m["guard_fraction"] <= MAX_GUARD else f"**{g}**")))
         cells.append(text + (f"; {ev}" if ev else ""))
     return "| " + " | ".join(cells) + " |"
 
