@@ -5,7 +5,7 @@ the road set (``scenarios/tunings/results/roads-*-tuned.toml``).
 
     python -m pneucosim.orchestrator.studies.road_table [docs/tuning.md]      # from the repository root
 
-rewrites the page's ``<!-- road-set:begin -->`` ... ``<!-- road-set:end -->`` block (about 7 minutes on 2
+rewrites the page's ``<!-- road-set:begin -->`` ... ``<!-- road-set:end -->`` block (about 2.5 minutes on 2
 cores); a test recomputes one row of it.
 """
 
