@@ -57,7 +57,12 @@ CONTROLLER_MODULES = (
     "stepper",
     "core",
 )
-_BASE = ("fmus/numerics/validation.py", "fmus/wrappers/slavebase.py", "fmus/wrappers/units.py")
+_BASE = (
+    "fmus/numerics/validation.py",
+    "fmus/wrappers/pythonfmu_exit.py",
+    "fmus/wrappers/slavebase.py",
+    "fmus/wrappers/units.py",
+)
 _NATIVE = (
     "fmus/numerics/native/__init__.py",
     "fmus/numerics/native/cache.py",

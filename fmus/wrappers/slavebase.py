@@ -24,7 +24,7 @@ import json
 import math
 
 from ..numerics.validation import FAULT_CODES, InputError, ParameterError, StateError
-from . import units
+from . import pythonfmu_exit, units
 
 try:  # inside an FMU: the pythonfmu runtime bundled with this very FMU, under its package (see staging.py)
     from ... import _pythonfmu as _runtime
@@ -78,6 +78,7 @@ class PneucosimSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        pythonfmu_exit.release_at_exit(kwargs.get("resources"), type(self).__name__)
         self.author = "pneucosim"
         self.description = (type(self).__doc__ or "").strip().splitlines()[0]
         start, stop, step = self.DEFAULT_EXPERIMENT

@@ -311,3 +311,44 @@ def test_the_fmus_exit_cleanly_under_python_dev_mode(fmpy_host, built, tmp_path)
         counts = json.loads(result.read_text())
         assert set(counts) and {k.rsplit("_", 1)[0] for k in counts} == set(built), counts
         assert all(refs >= holders for refs, holders in counts.values()), counts
+
+
+def _invalid_accesses_in(log: str, where: str) -> list[str]:
+    """valgrind's error records of ``log`` ("Invalid read/write/free ...") with a frame in ``where``."""
+    records, current = [], []
+    for line in log.splitlines():
+        body = line.split("== ", 1)[-1] if line.startswith("==") else line
+        if not body.strip():
+            if current:
+                records.append("\n".join(current))
+            current = []
+        else:
+            current.append(body)
+    records.append("\n".join(current))
+    return [r for r in records if r.startswith("Invalid") and where in r]
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+def test_no_fmu_binary_touches_freed_memory_at_a_python_host_s_exit(fmpy_host, built, tmp_path):
+    """The deterministic form of the test above: a Python host that extracts each instance anew (fmpy's
+    ``extract``) loads a copy of pythonfmu's binary per instance, and each copy's library destructor used to
+    reset a global the exit handlers had destroyed (valgrind: an invalid read in
+    ``finalizePythonInterpreter``; now and then glibc's abort). The FMUs now release that state from
+    Python's ``atexit`` (fmus/wrappers/pythonfmu_exit.py): no error record of valgrind has a frame in an FMU
+    binary."""
+    import json
+
+    from tests.clean_host import SCRIPT
+
+    two = {m: built[m] for m in ("RoadProfile", "ProportionalValve")}  # the two that start fastest
+    request = tmp_path / "request.json"
+    request.write_text(json.dumps({"fmus": [[m, str(p)] for m, p in two.items()], "n": 2}))
+    proc = fmpy_host.command_run(
+        shutil.which("valgrind"),
+        ["--error-limit=no", str(fmpy_host.python), "-I", str(SCRIPT), "instances", str(request), "r.json"],
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR SUMMARY" in proc.stderr, proc.stderr[-3000:]  # valgrind ran and reported
+    assert json.loads((tmp_path / "r.json").read_text()), "the job ran no instance"
+    assert _invalid_accesses_in(proc.stderr, "/binaries/linux64/") == []
