@@ -36,12 +36,13 @@ from ..engine.toml_file import (
     finite,
     integer,
     key,
+    positive,
     read_settings,
     rules,
     unknown_keys,
 )
 from . import cosim, tune_cases
-from .tune_design import DESIGN_BOUNDS, is_design_weight
+from .tune_design import DESIGN_BOUNDS, RATIO_BOUNDS, RATIOS, is_design_weight
 
 #: name -> (low, high, log scale): where each gain of the controller is searched unless the spec says
 BOUNDS = {
@@ -60,6 +61,7 @@ BOUNDS = {
     "guard_fraction": (0.01, 0.9, False),
     **{k: (1e-3, 100.0, True) for k in ("s_x1", "s_x2", "s_x5")},
     **{f"lqr_{k}": b for k, b in DESIGN_BOUNDS.items()},
+    **RATIO_BOUNDS,  # lambda_inf_ratio, a3_ratio: the controller's conditions held by construction
 }
 
 
@@ -104,6 +106,9 @@ class Tuning:
     #: of work, not of time, so that a tuning proposes the same candidates on every machine; the shipped
     #: scenarios need at most about 30 000
     max_reference_steps: int = key("max_reference_steps", 250_000, rule=integer(1000, 10**9))
+    #: [m/s^2] a bar on the base scenario's worst RMS body acceleration: ``10 x`` its relative excess is a
+    #: penalty (a road set's mean can otherwise give the base away, docs/tuning.md); None: no bar
+    max_base_rms: float | None = key("max_base_rms", None, rule=positive())
     #: the road set (``tune_cases.py``): the cases every candidate is judged on besides the base, and the
     #: held-out cases the best is judged on at the end
     cases: tuple = key("case", ())
@@ -247,13 +252,19 @@ def _against_base(t: Tuning, where, *, base_problems: bool = True) -> list[str]:
         return [f"base {t.base.name}: {p}" for p in exc.problems]
     variables = {v.name: v for v in mds[t.component].modelVariables if v.causality == "parameter"}
     variant = bound_values(t, sc, mds).get("variant")
-    problems = []
+    problems, names = [], {p.name for p in t.params}
     for i, p in enumerate(t.params):
         v = variables.get(p.name)
         if is_design_weight(p.name):
             if variant != "lqr":
                 problems.append(f"{where(i, p.name)}: {p.name!r} is a weight of the LQR's design: the base "
                                 f"scenario's controller must be variant = \"lqr\" (it is {variant!r})")  # fmt: skip
+        elif p.name in RATIOS:
+            if RATIOS[p.name][0] in names:
+                problems.append(f"{where(i, p.name)}: {p.name!r} sets {RATIOS[p.name][0]!r}, which is tuned "
+                                "too: tune the one or the other")  # fmt: skip
+            if p.high >= 1.0:  # the condition it holds is strict
+                problems.append(f"{where(i, p.name)}: {p.name}: high = {p.high!r}: a ratio must stay below 1")
         elif v is None:
             problems.append(f"{where(i, p.name)}: {p.name!r} is not a parameter of {t.component} (parameters: "
                             f"{', '.join(variables)})")  # fmt: skip

@@ -5,8 +5,9 @@ it judges by is ``tune.py``'s.
 step, the co-simulation at a four times finer step, and the monolithic reference. Its score is the worst RMS
 body acceleration of the three, plus penalties: ``10 x`` each constraint's excess (max RTF < 1, max |RSD| < 1
 after 0.5 s, the ``theta_G`` guard active in less than 5 % of the time, no PPF violation) and ``10 x`` the
-excess of the spread between the three runs over 3 %; the adaptation constraint applies to the one
-controller that adapts ``theta_G``, the proposed one. A tuning cannot win through coupling error: what the
+excess of the spread between the three runs over 3 %, and where the tuning sets ``max_base_rms``, ``10 x``
+the worst RMS's relative excess over that bar; the adaptation constraint applies to the one controller that
+adapts ``theta_G``, the proposed one. A tuning cannot win through coupling error: what the
 co-simulation gains by it, the finer step and the reference do not.
 """
 
@@ -166,6 +167,8 @@ def score(
             if r.get("adaptation", 0.0) is not None
         ),
     }
+    if t.max_base_rms is not None:  # (a key only where there is a bar: the logs of other tunings unchanged)
+        pen["base_bar"] = max(0.0, worst - t.max_base_rms) / t.max_base_rms
     if not t.cases:
         return worst + 10.0 * _sum(pen.values()), pen
     return road_score(t, runs, cases or {}, baseline, pen)

@@ -16,6 +16,7 @@ from ...controller import lqr
 from . import cosim
 from .tasks import run_tasks, scenario_payload
 from .tune import Tuning
+from .tune_design import ratio_values
 from .tune_output import convergence_plot, write_scenario
 from .tune_score import FAILED, evaluate, evaluate_case
 
@@ -33,6 +34,8 @@ def context(t: Tuning, p: dict) -> str:
     spec = {k: v for k, v in vars(t).items() if k not in ("base", "path", "budget", "held_out")}
     if not t.cases:
         del spec["cases"]
+    if t.max_base_rms is None:  # as it hashed before there was a bar
+        del spec["max_base_rms"]
     if any(prm.start is not None for prm in t.params):
         spec["start"] = [prm.start for prm in t.params]
     h.update(json.dumps(spec, sort_keys=True, default=repr).encode())
@@ -193,6 +196,7 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, 
     base_values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
     base_values.update({f"lqr_{k}": v for k, v in lqr.WEIGHTS.items()})  # the LQR's design weights
     base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
+    base_values.update(ratio_values(base_values))  # lambda_inf_ratio, a3_ratio as the base has them
     g = _Generations(t, ctx, p, _read_log(out_dir / LOG, ctx), out_dir, workers=workers, scheduler=scheduler)
     if t.cases:
         if not quiet:

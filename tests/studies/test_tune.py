@@ -298,8 +298,8 @@ def test_every_problem_of_a_tuning_file_is_listed_at_once(tmp_path):
     with pytest.raises(ScenarioError) as info:
         tune.load(spec, {"budget": 2})
     assert info.value.problems == [
-        "budgit: unknown key (allowed: base, budget, case, finer, held_out, max_guard_fraction, max_reference_steps, "
-        "max_spread, min_adaptation, param, reference, road_set, seed)",
+        "budgit: unknown key (allowed: base, budget, case, finer, held_out, max_base_rms, max_guard_fraction, "
+        "max_reference_steps, max_spread, min_adaptation, param, reference, road_set, seed)",
         "param[0].log = 'no': must be true or false",
         "param[2].name = 'k1': 'k1' is tuned twice (each parameter once)",
         "param[3]: k2: bounds [0.0, 300.0] (log) are empty (need low < high, and low > 0 on a log scale)",
@@ -446,7 +446,7 @@ def _toml(v) -> str:
 
 
 _KEYS = sorted(tune.TOP_KEYS - {"base", "param"}) + ["budgit", "system"]
-_NAMES = ["k1", "omegaG", "a3", "variant", "x5_source", "nosuch", "", "lambda_0", "m_s0"]
+_NAMES = ["k1", "omegaG", "a3", "variant", "x5_source", "nosuch", "", "lambda_0", "m_s0", "lambda_inf_ratio"]
 
 
 def _scalars():
@@ -489,9 +489,10 @@ def _tuning_files():
         "max_guard_fraction": st.floats(-0.1, 1.1),
         "min_adaptation": st.floats(-0.1, 1.0),
         "max_reference_steps": st.sampled_from([1000, 250_000, 999, 10**9, 10**9 + 1]),
+        "max_base_rms": st.floats(-0.1, 1.0),
     }
     near_param = st.fixed_dictionaries(
-        {"name": st.sampled_from(["k1", "omegaG", "a3", "lambda_0", "m_s0", "variant"])},
+        {"name": st.sampled_from(["k1", "omegaG", "a3", "lambda_0", "m_s0", "variant", "a3_ratio"])},
         optional={"low": st.floats(-1.0, 10.0), "high": st.floats(0.0, 1000.0), "log": st.booleans()},
     )
     near = st.fixed_dictionaries(
@@ -520,6 +521,7 @@ def test_any_tuning_file_is_accepted_in_range_or_refused_with_its_problems(tmp_p
 
     base = _short(tmp_path)
     known = {"k1", "omegaG", "a3", "lambda_0", "m_s0"}  # Real parameters of the controller
+    known |= {"a3_ratio", "lambda_inf_ratio"}  # and the ratios that set two of them
     spec = tmp_path / "t.toml"
     seen = {"accepted": 0, "refused": 0}
 
@@ -540,6 +542,8 @@ def test_any_tuning_file_is_accepted_in_range_or_refused_with_its_problems(tmp_p
         assert 1000 <= t.max_reference_steps <= 10**9 and 0 <= t.max_guard_fraction <= 1
         for v in (t.max_spread, t.min_adaptation):
             assert not isinstance(v, bool) and math.isfinite(v) and v >= 0
+        bar = t.max_base_rms
+        assert bar is None or (not isinstance(bar, bool) and math.isfinite(bar) and bar > 0)
         names = [p.name for p in t.params]
         assert names and len(set(names)) == len(names) and set(names) <= known
         for p in t.params:

@@ -115,7 +115,12 @@ def test_a_start_outside_its_bounds_is_refused(tmp_path):
 
 
 def test_the_shipped_road_set_tunings_check(capsys):
-    for name in ("roads-proposed.toml", "roads-lqr.toml"):
+    for name in (
+        "roads-proposed.toml",
+        "roads-lqr.toml",
+        "roads-proposed-barred.toml",
+        "roads-lqr-barred.toml",
+    ):
         assert main(["check", str(TUNINGS / name)]) == 0
         assert "and 8 road cases (5 held out), about 1152 evaluations" in capsys.readouterr().out
 
