@@ -31,9 +31,10 @@ DESIGN_BOUNDS = {
 
 #: ratio parameter -> (the FMU parameter it sets, the parameters whose product it multiplies)
 RATIOS = {"lambda_inf_ratio": ("lambda_inf", ("lambda_0",)), "a3_ratio": ("a3", ("a1", "a2"))}
-#: where each ratio is searched unless the tuning file says, on a log scale, below 1; each holds the shipped
-#: tuning's ratio (0.28 and 2.5e-4) and the ratios the boxes of lambda_0, lambda_inf, a1, a2, a3 allow
-RATIO_BOUNDS = {"lambda_inf_ratio": (1e-3, 0.99, True), "a3_ratio": (1e-6, 0.99, True)}
+#: where each ratio is searched unless the tuning file says, on a log scale, below 1: from about the least
+#: ratio the default boxes of its parameters allow (1e-3/10, 1/(300*3000)); the shipped tuning's ratios are
+#: 0.28 and 2.5e-4
+RATIO_BOUNDS = {"lambda_inf_ratio": (1e-4, 0.99, True), "a3_ratio": (1e-6, 0.99, True)}
 
 
 def ratio_values(values: dict) -> dict:
