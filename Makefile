@@ -40,10 +40,12 @@ demo: build
 	$(BIN)/pneucosim compare scenarios/paper-sine.toml --tuned scenarios/paper-sine-tuned.toml --tuned scenarios/paper-sine-lqr-tuned.toml --out runs/demo/comparison --overwrite --quiet
 	@echo "report: runs/demo/paper-sine/report.md; every controller compared: runs/demo/comparison/comparison.md"
 
+# the suite on every core (JOBS=0: in one process, as before); a file's tests share a worker (tests/conftest.py)
+JOBS    ?= auto
 test: $(STAMP) tools
 	$(BIN)/ruff check api fmus controller orchestrator tests benchmarks
 	$(BIN)/ruff format --check api fmus controller orchestrator tests benchmarks
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(JOBS) --dist loadgroup
 
 # the edit loop: the unit tests of every floor, no real FMU runs, no clean hosts, no studies (about a minute)
 quick: $(STAMP)

@@ -12,6 +12,23 @@ settings.register_profile("pneucosim", derandomize=True, database=None, deadline
 settings.load_profile("pneucosim")
 
 
+#: ``make test`` runs the suite on every core (pytest-xdist >= 3.9, ``-n auto --dist loadgroup``; before 3.9 the
+#: groups are lost under pytest 9.2) with each file's tests on one worker, so that what a module keeps for its
+#: process (a run, a study of minutes) serves all of its tests. A test that reads what another file's tests
+#: compute joins that file's group.
+SHARES_WITH = {
+    # the adaptation study (about 4 min on 2 cores): docs/tuning.md's tables, and the numbers its prose quotes
+    "tests/docs/test_docs.py::test_the_adaptation_and_start_tables_are_current": "tests/docs/test_doc_numbers.py",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    if not config.pluginmanager.hasplugin("xdist"):  # its marker is unknown then (--strict-markers)
+        return
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(SHARES_WITH.get(item.nodeid, item.nodeid.split("::")[0])))
+
+
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
     """A folder holding freshly built FMUs of every component."""

@@ -157,6 +157,11 @@ def _make_targets() -> set[str]:
     return set(re.findall(r"^([\w.-]+):", (ROOT / "Makefile").read_text(), re.M))
 
 
+def _make_variables() -> set[str]:
+    """The variables the Makefile sets (``JOBS ?= auto``): what ``make test JOBS=0`` may override."""
+    return set(re.findall(r"^(\w+)\s*[:?+]?=", (ROOT / "Makefile").read_text(), re.M))
+
+
 def _problems(command: str, options: dict, targets: set) -> list[str]:
     words = shlex.split(command.replace("\\|", "|"))
     head, rest = words[0], words[1:]
@@ -171,7 +176,9 @@ def _problems(command: str, options: dict, targets: set) -> list[str]:
                  if w.startswith("--")}  # fmt: skip
         return [f"{rest[0]} {o}: no such option" for o in sorted(named - options[rest[0]])]
     if head == "make":
-        return [f"make {t}: no such target" for t in rest if t not in targets]
+        variables = _make_variables()
+        return [f"make {t}: no such variable" if "=" in t else f"make {t}: no such target"
+                for t in rest if (t.split("=")[0] not in variables if "=" in t else t not in targets)]  # fmt: skip
     if head.startswith("python") or head.endswith("/python"):
         if rest[:1] == ["-m"]:
             import importlib.util

@@ -206,3 +206,14 @@ def test_every_adaptation_table_has_its_block():
     text = (ROOT / adaptation.PAGE).read_text()
     for name in ("adaptation-rms", "adaptation-theta", "start-cost"):
         assert adaptation.block(name).search(text), f"{adaptation.PAGE}: no block {name}"
+
+
+def test_every_test_that_shares_a_worker_is_one_that_exists():
+    """tests/conftest.py's ``SHARES_WITH`` names tests and files that exist (a renamed test would quietly go back
+    to its own worker and compute its study twice)."""
+    from tests import conftest
+
+    for test, group in conftest.SHARES_WITH.items():
+        file, name = test.split("::")
+        assert f"\ndef {name}(" in (ROOT / file).read_text(), f"SHARES_WITH: no test {test}"
+        assert (ROOT / group).is_file(), f"SHARES_WITH: no file {group}"
