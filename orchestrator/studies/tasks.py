@@ -19,7 +19,7 @@ from ..engine.errors import ScenarioError
 from ..engine.runfolder import remove_dead_extractions
 from ..engine.stop_signals import SIGNALS, checkpoint
 from ..engine.system import ssd_text
-from . import cosim
+from . import cosim, local_worker
 
 
 def scenario_payload(path: Path) -> dict:
@@ -154,6 +154,7 @@ def run_tasks(p: dict, todo: list, task: tuple, *, workers, scheduler, progress)
                 # a worker's warnings when the cluster closes under a running case (cancelled: it is run
                 # again on resume) are no news to the user
                 silence_logs=logging.ERROR,
+                preload=[local_worker.__name__],  # no traceback of the heartbeat that finds it closing
             )
             client = Client(cluster)
     try:
