@@ -17,7 +17,7 @@ settings.load_profile("pneucosim")
 #: process (a run, a study of minutes) serves all of its tests. A test that reads what another file's tests
 #: compute joins that file's group.
 SHARES_WITH = {
-    # the adaptation study (about 4 min on 2 cores): docs/tuning.md's tables, and the numbers its prose quotes
+    # the adaptation study (472 s in the suite on 2 cores): docs/tuning.md's tables and the numbers it quotes
     "tests/docs/test_docs.py::test_the_adaptation_and_start_tables_are_current": "tests/docs/test_doc_numbers.py",
 }
 
