@@ -7,7 +7,9 @@
 - Ratios that hold the controller's own conditions by construction (``RATIOS``): ``lambda_inf_ratio`` gives
   ``lambda_inf = ratio * lambda_0`` and ``a3_ratio`` gives ``a3 = ratio * a1 * a2``, each ratio below 1, so that
   no candidate breaks ``lambda_inf < lambda_0`` or ``a1*a2 > a3`` (the controller refuses those: 54 of the
-  192 candidates of the first road-set search were lost so, docs/tuning.md)."""
+  192 candidates of the first road-set search were lost so, docs/tuning.md).
+- Where a search starts (``start_values``, ``start_point``): every parameter a tuning can name, the ratios and
+  design weights included, as the base scenario runs it."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import math
 
 from ... import controller
 from ...controller import lqr
+from . import cosim
 
 #: the LQR's design weights (``controller/lqr.py``'s Bryson scales, ``a_ref = 1`` fixed: only their ratios
 #: matter), tuned as ``lqr_<weight>``: a candidate's weights become its gains ``lqr_k1..6`` by the Riccati
@@ -66,3 +69,28 @@ def fmu_values(values: dict, bound: dict) -> dict:
         nominal = controller.ControllerGains(**{k: v for k, v in {**bound, **out}.items() if k in names})
         out.update({f"lqr_k{i}": k for i, k in enumerate(lqr.design(nominal, weights), 1)})
     return out
+
+
+def start_values(t) -> dict:
+    """Every parameter a tuning ``t`` (a ``tune.Tuning``) of its component can name, as its base scenario runs it: the FMU's
+    defaults, the LQR's design weights, what the scenario binds, and the ratios of ``RATIOS``."""
+    _, mds, params = cosim.load_system(cosim.load(t.base))
+    values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
+    values.update({f"lqr_{k}": v for k, v in lqr.WEIGHTS.items()})  # the LQR's design weights
+    values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
+    values.update(ratio_values(values))  # lambda_inf_ratio, a3_ratio as the base has them
+    return values
+
+
+def start_point(t, base_values: dict) -> list[float]:
+    """The base scenario's values of the tuned parameters as a point of the unit cube (clipped)."""
+    x = []
+    for prm in t.params:
+        v = min(max(float(base_values[prm.name] if prm.start is None else prm.start), prm.low), prm.high)
+        u = (
+            (math.log(v / prm.low) / math.log(prm.high / prm.low))
+            if prm.log
+            else (v - prm.low) / (prm.high - prm.low)
+        )
+        x.append(min(max(u, 0.0), 1.0))
+    return x

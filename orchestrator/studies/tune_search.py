@@ -12,11 +12,9 @@ import os
 import sys
 from pathlib import Path
 
-from ...controller import lqr
-from . import cosim
 from .tasks import run_tasks, scenario_payload
 from .tune import Tuning
-from .tune_design import ratio_values
+from .tune_design import start_point, start_values
 from .tune_output import convergence_plot, write_scenario
 from .tune_score import FAILED, evaluate, evaluate_case
 
@@ -77,20 +75,6 @@ def _read_log(path: Path, ctx: str) -> dict:
             tmp.write_text("".join(line + "\n" for line in whole))
             tmp.replace(path)
     return rows
-
-
-def _start(t: Tuning, base_values: dict):
-    """The base scenario's values of the tuned parameters as a point of the unit cube (clipped)."""
-    x = []
-    for prm in t.params:
-        v = min(max(float(base_values[prm.name] if prm.start is None else prm.start), prm.low), prm.high)
-        u = (
-            (math.log(v / prm.low) / math.log(prm.high / prm.low))
-            if prm.log
-            else (v - prm.low) / (prm.high - prm.low)
-        )
-        x.append(min(max(u, 0.0), 1.0))
-    return x
 
 
 class _Generations:
@@ -192,11 +176,7 @@ def run(t: Tuning, out_dir: Path, *, workers=None, scheduler=None, quiet=False, 
     out_dir = Path(out_dir)
     p = payload if payload is not None else scenario_payload(t.base)
     ctx = context(t, p)
-    _, mds, params = cosim.load_system(cosim.load(t.base))
-    base_values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
-    base_values.update({f"lqr_{k}": v for k, v in lqr.WEIGHTS.items()})  # the LQR's design weights
-    base_values.update(params.get(t.component, {}))  # the defaults, with what the scenario binds
-    base_values.update(ratio_values(base_values))  # lambda_inf_ratio, a3_ratio as the base has them
+    base_values = start_values(t)
     g = _Generations(t, ctx, p, _read_log(out_dir / LOG, ctx), out_dir, workers=workers, scheduler=scheduler)
     if t.cases:
         if not quiet:
@@ -285,7 +265,7 @@ def _search(t: Tuning, pop: int, base_values: dict, generation):
     return differential_evolution(
         lambda x: FAILED,  # never called: the generations compute every score (a population at a time)
         bounds=[(0.0, 1.0)] * len(t.params),
-        x0=_start(t, base_values),
+        x0=start_point(t, base_values),
         popsize=max(1, math.ceil(pop / len(t.params))),
         maxiter=max(1, t.budget // pop - 1),
         seed=t.seed,
