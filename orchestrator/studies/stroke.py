@@ -5,11 +5,11 @@ against the bump stop").
     python -m pneucosim.orchestrator.studies.stroke [docs/tuning.md]     # from the repository root
     python -m pneucosim.orchestrator.studies.stroke --recorded            # the table from stroke.json alone
 
-For each controller (``CONTROLLERS``: the proposed one and the LQR, each from its paper-road tuning), a
-seeded search (``scipy.optimize.differential_evolution``, the optimiser of ``pneucosim tune``) over the
-parameters its road-set tuning searches, in the same boxes (``tune.BOUNDS``), with the same budget for both
-(``POPULATION`` x (``GENERATIONS`` + 1) candidates). Each candidate is judged in the monolithic reference,
-where no coupling error can help it, on two runs:
+For each controller (``CONTROLLERS``: the proposed one and the LQR), a seeded search
+(``scipy.optimize.differential_evolution``, the optimiser of ``pneucosim tune``) over the parameters, boxes
+and start of its road-set tuning with the paper road's bar (``roads-*-barred.toml``), with the same budget
+for both (``POPULATION`` x (``GENERATIONS`` + 1) candidates, the first the paper-road tuning itself). Each
+candidate is judged in the monolithic reference, where no coupling error can help it, on two runs:
 
 - the paper road (its scenario, 10 s): the RMS body acceleration, the figure a shipped tuning must keep at
   or below 0.169 m/s^2;
@@ -24,7 +24,8 @@ feasible candidate found, and, from every candidate it judged, the least paper-r
 bound of ``BOUNDS_CM``: a frontier measured by one search of this budget, an upper bound on the true one,
 not a proof that nothing better exists.
 
-Writes ``scenarios/tunings/results/stroke.json`` (every judged candidate, the best ones and the frontier)
+Writes ``scenarios/tunings/results/stroke.json`` (the best candidates, the frontier, the counts), the log
+of every judged candidate beside it (``stroke.evaluations.jsonl.gz``, the same bytes from the same search)
 and the page's ``<!-- stroke:begin -->`` ... ``<!-- stroke:end -->`` block; a test judges the two best
 candidates again (``judge``) and checks the recorded figures.
 """
@@ -97,9 +98,10 @@ def judge(root: Path, controller: str, values: dict) -> dict:
         if road.complete:
             hit = reference.simulate(bind(t, bump, values), max_steps=MAX_STEPS)
             if hit.complete:
-                m = compute(hit.signals, limits=hit.metadata["limits"])
+                limits = hit.metadata["limits"]
+                m = compute(hit.signals, limits=limits)
                 out.update(ok=True, paper_rms=compute(road.signals)["rms_acceleration"],
-                           compression=m["max_compression"], bump_stop=hit.metadata["limits"]["bump_stop"])  # fmt: skip
+                           compression=m["max_compression"], bump_stop=limits["bump_stop"])  # fmt: skip
     except Exception as exc:  # a refused or diverging candidate is data, as in a tuning
         out["error"] = " ".join(str(exc).split())[:300]
     return out
@@ -135,8 +137,8 @@ def search(root: Path, controller: str, pool) -> list[dict]:
         print(f"  {controller}: {len(judged)} judged, best {min(map(rank, judged)):.4f}", file=sys.stderr)
         return [rank(j) for j in js]
 
-    differential_evolution(lambda x: 0.0, [(0.0, 1.0)] * len(ps), maxiter=GENERATIONS, seed=SEED, init=init,
-                           workers=lambda f, xs: evaluate(f, xs), updating="deferred", polish=False, tol=0.0)  # fmt: skip
+    differential_evolution(lambda x: 0.0, [(0.0, 1.0)] * len(ps), maxiter=GENERATIONS, seed=SEED,
+                           init=init, workers=evaluate, updating="deferred", polish=False, tol=0.0)  # fmt: skip
     return judged
 
 
@@ -169,7 +171,8 @@ def summary(judged: list[dict]) -> dict:
     }
 
 
-def measure(root: Path, workers: int = 2) -> dict:
+def measure(root: Path, workers: int = 2) -> tuple[dict, dict]:
+    """Both searches: the result (``stroke.json``) and every candidate judged, per controller."""
     for c in CONTROLLERS:  # the FMUs built once, before the workers
         cosim.load(_tuning(root, c).base)
     out, logs = {}, {}
@@ -228,9 +231,7 @@ def main(argv=None) -> int:
         result, logs = measure(root)
         (root / RESULTS).write_text(json.dumps(result, indent=1) + "\n")
         lines = "".join(json.dumps({"controller": c, **j}) + "\n" for c, js in logs.items() for j in js)
-        (root / LOG).write_bytes(
-            gzip.compress(lines.encode(), mtime=0)
-        )  # the same bytes from the same search
+        (root / LOG).write_bytes(gzip.compress(lines.encode(), mtime=0))  # no time stamp: the same bytes
     print(doc_tables.rewrite(page, lambda text: render(text, result)))
     return 0
 

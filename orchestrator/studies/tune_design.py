@@ -72,8 +72,8 @@ def fmu_values(values: dict, bound: dict) -> dict:
 
 
 def start_values(t) -> dict:
-    """Every parameter a tuning ``t`` (a ``tune.Tuning``) of its component can name, as its base scenario runs it: the FMU's
-    defaults, the LQR's design weights, what the scenario binds, and the ratios of ``RATIOS``."""
+    """Every parameter that a tuning ``t`` (a ``tune.Tuning``) of its component can name, as its base
+    scenario runs it: the FMU's defaults, the LQR's design weights, what the scenario binds, the ratios."""
     _, mds, params = cosim.load_system(cosim.load(t.base))
     values = {v.name: v.start for v in mds[t.component].modelVariables if v.causality == "parameter"}
     values.update({f"lqr_{k}": v for k, v in lqr.WEIGHTS.items()})  # the LQR's design weights

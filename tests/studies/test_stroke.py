@@ -66,3 +66,16 @@ def test_the_recorded_candidates_judge_the_same_again(controller):
         assert {k: again[k] for k in ("ok", "paper_rms", "compression")} == {
             k: recorded[k] for k in ("ok", "paper_rms", "compression")
         }
+
+
+@pytest.mark.integration
+def test_a_small_search_starts_at_the_paper_road_tuning_and_judges_its_budget(monkeypatch):
+    monkeypatch.setattr(stroke, "POPULATION", 5)  # differential_evolution needs more than 4
+    monkeypatch.setattr(stroke, "GENERATIONS", 1)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=1) as pool:  # in this process: the small budget patched
+        judged = stroke.search(ROOT, "LQR", pool)
+    assert len(judged) == 5 * 2
+    assert judged[0] == RESULT["controllers"]["LQR"]["start"]
+    assert len({tuple(j["values"].values()) for j in judged}) == len(judged)
