@@ -26,8 +26,8 @@ not a proof that nothing better exists.
 
 Writes ``scenarios/tunings/results/stroke.json`` (the best candidates, the frontier, the counts), the log
 of every judged candidate beside it (``stroke.evaluations.jsonl.gz``, the same bytes from the same search)
-and the page's ``<!-- stroke:begin -->`` ... ``<!-- stroke:end -->`` block; a test judges the two best
-candidates again (``judge``) and checks the recorded figures.
+and the page's ``<!-- stroke:begin -->`` ... ``<!-- stroke:end -->`` block; a test judges each controller's
+start and best candidate within the stop again (``judge``) and checks the recorded figures.
 """
 
 from __future__ import annotations

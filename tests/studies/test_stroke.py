@@ -4,6 +4,7 @@ search, whose best candidates are judged again and whose table is the one docs/t
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -72,8 +73,6 @@ def test_the_recorded_candidates_judge_the_same_again(controller):
 def test_a_small_search_starts_at_the_paper_road_tuning_and_judges_its_budget(monkeypatch):
     monkeypatch.setattr(stroke, "POPULATION", 5)  # differential_evolution needs more than 4
     monkeypatch.setattr(stroke, "GENERATIONS", 1)
-    from concurrent.futures import ThreadPoolExecutor
-
     with ThreadPoolExecutor(max_workers=1) as pool:  # in this process: the small budget patched
         judged = stroke.search(ROOT, "LQR", pool)
     assert len(judged) == 5 * 2
