@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from ..fmus.numerics import native
 from ..fmus.numerics.integrators import substeps
 from ..fmus.numerics.validation import StateError
-from . import ppf, variants
+from . import endstop, ppf, variants
 from .params import VARIANTS, ControllerGains
 
 
@@ -74,11 +74,12 @@ class PythonKernels:
         return new
 
     def continuous(self, x, y, t: float, g: ControllerGains):
-        """``(u, dx/dt)`` for ODE state ``x`` and measurement ``y`` at ``t``.
+        """``(u, dx/dt)`` for ODE state ``x`` and measurement ``y`` at ``t`` (``u`` after the end-stop supervisor).
 
         C twin: ``pnc_controller_continuous`` (fmus/numerics/native/kernels.c).
         """
-        return variants.of(g).continuous(x, y, t, g)
+        u, dx = variants.of(g).continuous(x, y, t, g)
+        return endstop.supervise(u, y, g), dx
 
     def flags(self, state: ControllerState, y, t: float, g: ControllerGains) -> tuple[bool, bool]:
         """``(PPF bound broken, theta_G guard active)`` at ``t``.
@@ -89,11 +90,12 @@ class PythonKernels:
         return bool(violated), bool(guarded)
 
     def command(self, state: ControllerState, y, t: float, g: ControllerGains) -> float:
-        """The command ``u`` at ``t``: the first of ``outputs``, without the diagnostics.
+        """The command ``u`` at ``t`` (after the end-stop supervisor): the first of ``outputs``, without the
+        diagnostics.
 
         C twin: ``pnc_controller_outputs`` (fmus/numerics/native/kernels.c), its first output.
         """
-        return variants.of(g).command(state.x, y, t, g)[0]
+        return endstop.supervise(variants.of(g).command(state.x, y, t, g)[0], y, g)
 
     def outputs(self, state: ControllerState, y, t: float, g: ControllerGains) -> list[float]:
         """The diagnostics in the order of ``core.DIAGNOSTICS`` at ``t`` for measurement ``y``.
@@ -105,7 +107,7 @@ class PythonKernels:
         lam = ppf.bound(t, g.lambda_0, g.lambda_inf, g.gamma)[0]
         xh, norms, ghat = variant.diagnostics(state.x, y, law)
         return [
-            u,
+            endstop.supervise(u, y, g),
             y[0],
             -g.tau_min * lam,
             g.tau_max * lam,

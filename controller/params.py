@@ -81,12 +81,21 @@ class ControllerGains:
     lqr_k5: float = param(-9.851806252028585, "LQR gain on x5 - g [V s^2/m]")
     lqr_k6: float = param(-1.1000000000001173, "LQR gain on the integral of z_s [V/(m s)]")
     # the valve as the LQR inverts it (defaults: the valve FMU's); the other laws know none of this
-    valve_u_L: float = param(10.0, "LQR: the valve's saturation u_L [V]")
+    valve_u_L: float = param(10.0, "LQR and end stop: the valve's saturation u_L, where they clip [V]")
     valve_k_a: float = param(1.0, "LQR: the valve's dead-zone slope k_a [-]")
     valve_k_b: float = param(0.9, "LQR: the valve's dead-zone slope k_b [-]")
     valve_q_a: float = param(0.5, "LQR: the valve's dead-zone edge q_a [V]")
     valve_q_b: float = param(0.4, "LQR: the valve's dead-zone edge q_b [V]")
     max_internal_step: float = param(2.5e-4, "largest RK4 sub-step of the controller ODEs [s]")
+    # the end-stop supervisor over every variant's command (controller/endstop.py); off by default
+    endstop_bump: float = param(
+        0.0, "end stop: predicted compression beyond which the valve fills (0: off) [m]"
+    )
+    endstop_rebound: float = param(
+        0.0, "end stop: predicted extension beyond which the valve vents (0: off) [m]"
+    )
+    endstop_horizon: float = param(0.03, "end stop: how far ahead the travel is predicted [s]")
+    endstop_gain: float = param(1000.0, "end stop: command per metre of predicted excess [V/m]")
     x5_source: str = param(
         "pressure",
         'x5 of the full-state laws: "pressure" = (P - P_atm)*A_as/m_s0 from the measured bellow pressure '
@@ -140,6 +149,10 @@ class ControllerGains:
         "P_atm",
         "valve_q_a",
         "valve_q_b",
+        "endstop_bump",
+        "endstop_rebound",
+        "endstop_horizon",
+        "endstop_gain",
     )
     #: field -> rule (validation.check_fields), read by the C layout generator too (fmus/wrappers/layout.py)
     RULES: ClassVar[dict] = {

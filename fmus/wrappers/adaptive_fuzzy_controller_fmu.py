@@ -18,10 +18,10 @@ class AdaptiveFuzzyController(PneucosimSlave):
     SAMPLED = True
     PARAMS = controller.ControllerGains
     INPUTS = {
-        "z_s": (0.0, "measured body displacement, the only input of the proposed controller [m]"),
-        "zdot_s": (0.0, "body velocity, full-state baselines only [m/s]"),
-        "z_u": (0.0, "wheel displacement, full-state baselines only [m]"),
-        "zdot_u": (0.0, "wheel velocity, full-state baselines only [m/s]"),
+        "z_s": (0.0, "measured body displacement, the only input of the proposed controller's law [m]"),
+        "zdot_s": (0.0, "body velocity: the full-state laws and the end stop [m/s]"),
+        "z_u": (0.0, "wheel displacement: the full-state laws and the end stop [m]"),
+        "zdot_u": (0.0, "wheel velocity: the full-state laws and the end stop [m/s]"),
         "x5": (0.0, 'the plant\'s x5 (true mass), full-state laws with x5_source = "plant" only [m/s^2]'),
         "P": (P_EQUILIBRIUM, 'absolute bellow pressure, full-state laws (x5_source = "pressure") only [Pa]'),
     }

@@ -52,6 +52,7 @@ CONTROLLER_MODULES = (
     "proposed",
     "baselines",
     "lqr",
+    "endstop",
     "variants",
     "kernels",
     "stepper",

@@ -1,7 +1,7 @@
 """The shipped controllers on the road set, beside the passive car: each case judged as a road-set tuning
 judges it (``tune_score.judge``: the case's run, its RMS body acceleration, physical-limit events and the
-share of the run with the ``theta_G`` guard on). The columns are the tunings of the paper road and those of
-the road set (``scenarios/tunings/results/roads-*-tuned.toml``).
+share of the run with the ``theta_G`` guard on). The columns are the tunings of the paper road, the same
+with the end-stop supervisor, and the tunings of the road set (``scenarios/tunings/results/roads-*-tuned.toml``).
 
     python -m pneucosim.orchestrator.studies.road_table [docs/tuning.md]      # from the repository root
 
@@ -24,11 +24,18 @@ BLOCK = doc_tables.block("road-set", prefix="")
 #: the guard's share of the run a tuning allows (``Tuning.max_guard_fraction``'s default): above it, in bold
 MAX_GUARD = Tuning.max_guard_fraction
 ROAD_SET = Path("scenarios") / "tunings" / "road-set.toml"
-#: column -> the scenario whose controller it runs (None: passive, on the first one's roads)
+#: the end-stop supervisor (``controller/endstop.py``) of the "end stop" columns: the bump side from 3 cm
+#: predicted compression, the horizon and gain its defaults. The proposed controller's paper road stays
+#: below it (2.70 cm predicted at 1 ms), so its paper-road runs are those without it, to the bit
+ENDSTOP = {"endstop_bump": 0.03}
+#: column -> the scenario whose controller it runs and the values bound to it (None: passive, on the first
+#: one's roads)
 CONTROLLERS = {
     "passive": ("paper-sine-tuned.toml", None),
     "proposed, tuned on paper-sine": ("paper-sine-tuned.toml", {}),
     "fair LQR, tuned on paper-sine": ("paper-sine-lqr-tuned.toml", {}),
+    "proposed, tuned on paper-sine, end stop": ("paper-sine-tuned.toml", ENDSTOP),
+    "fair LQR, tuned on paper-sine, end stop": ("paper-sine-lqr-tuned.toml", ENDSTOP),
     "proposed, tuned on the road set": ("tunings/results/roads-proposed-tuned.toml", {}),
     "fair LQR, tuned on the road set": ("tunings/results/roads-lqr-tuned.toml", {}),
 }

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from pneucosim import controller as ctl
-from pneucosim.controller import baselines, command_filter, fuzzy, observer, ppf
+from pneucosim.controller import baselines, command_filter, endstop, fuzzy, observer, ppf
 from pneucosim.fmus.numerics.integrators import rk4
 from pneucosim.fmus.numerics.validation import ParameterError
 
@@ -127,6 +127,7 @@ def test_back_ppf_analytic_derivatives_match_numerical():
         ({"lambda_inf": 0.1}, "ControllerGains.lambda_inf = 0.1: must be < lambda_0"),
         ({"variant": "h_infinity"}, "ControllerGains.variant = 'h_infinity': must be one of"),
         ({"k1": float("nan")}, "ControllerGains.k1 = nan: must be finite"),
+        ({"endstop_bump": -0.03}, "ControllerGains.endstop_bump = -0.03: must be >= 0"),
     ],
 )
 def test_invalid_gains_are_named(kwargs, fragment):
@@ -153,3 +154,34 @@ def test_the_variant_registry_is_in_the_order_of_the_kernels_codes():
 
     assert tuple(variants.REGISTRY) == ctl.VARIANTS  # the index is the variant's code in kernels.c
     assert all(v.name == name for name, v in variants.REGISTRY.items())
+
+
+def _at(travel: float, rate: float = 0.0):
+    """A measurement with the suspension at ``travel`` from ride height (``z_s - z_u``) moving at ``rate``."""
+    return (0.01 + travel, 0.2 + rate, 0.01, 0.2, 9.81)
+
+
+def test_the_end_stop_supervisor_is_off_by_default_and_leaves_every_command_alone():
+    g = ctl.ControllerGains()
+    for travel in (-0.2, -0.035, 0.0, 0.035, 0.2):
+        for u in (-10.0, -3.0, -0.0, 0.0, 2.5, 10.0):
+            assert endstop.supervise(u, _at(travel, -5 * travel), g) is u
+
+
+def test_the_end_stop_fills_beyond_the_bump_threshold_and_vents_beyond_the_rebound_one():
+    g = ctl.ControllerGains(
+        endstop_bump=0.03, endstop_rebound=0.04, endstop_horizon=0.05, endstop_gain=1000.0
+    )
+    assert endstop.supervise(-3.0, _at(-0.029), g) == -3.0  # within both thresholds: the law's own
+    assert endstop.supervise(2.0, _at(0.039), g) == 2.0
+    # compression 2 cm closing at 0.3 m/s: predicted 3.5 cm, 5 mm beyond: venting stops, 5 V of fill
+    assert endstop.supervise(-3.0, _at(-0.02, -0.3), g) == pytest.approx(5.0)
+    assert endstop.supervise(1.0, _at(-0.02, -0.3), g) == pytest.approx(6.0)
+    assert endstop.supervise(-3.0, _at(-0.02, +0.3), g) == -3.0  # opening again: no prediction
+    assert endstop.supervise(-3.0, _at(-0.05), g) == g.valve_u_L  # clipped at the valve's u_L
+    # extension 4.2 cm: filling stops and 2 V vent; a venting law vents more
+    assert endstop.supervise(4.0, _at(0.042), g) == pytest.approx(-2.0)
+    assert endstop.supervise(-4.0, _at(0.042), g) == pytest.approx(-6.0)
+    assert endstop.supervise(4.0, _at(0.1), g) == -g.valve_u_L
+    one_side = ctl.ControllerGains(endstop_bump=0.03)
+    assert endstop.supervise(4.0, _at(0.1), one_side) == 4.0  # the rebound side off

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pneucosim import controller as ctl
-from pneucosim.controller import core
+from pneucosim.controller import core, endstop, variants
 from pneucosim.fmus.models import plant, valve
 from pneucosim.fmus.numerics import native
 from pneucosim.fmus.wrappers import builder
@@ -42,9 +42,10 @@ def both_paths():
     native.select(before)
 
 
-def _states(variant: str, rng: random.Random, n: int):
-    """``n`` controller states, measurements and times around the variant's initial state."""
-    g = ctl.ControllerGains(variant=variant)
+def _states(variant: str, rng: random.Random, n: int, **changes):
+    """``n`` controller states, measurements and times around the variant's initial state (``changes``: to
+    the default gains)."""
+    g = ctl.ControllerGains(variant=variant, **changes)
     s0 = core.init(g, (0.05, 0.0, 0.0, 0.0, 0.0), 0.0)
     for _ in range(n):
         scale = 1e-3 if rng.random() < 0.5 else 1.0  # small ones keep the LQR inside the valve's range
@@ -56,10 +57,19 @@ def _states(variant: str, rng: random.Random, n: int):
         yield g, ctl.ControllerState(x, *counters), y, rng.uniform(0.0, 10.0)
 
 
+#: the end-stop supervisor on, with thresholds inside the travel ``_states`` draws (up to 0.2 m): both sides
+#: override the command, and clip it at u_L
+ENDSTOP = {"endstop_bump": 0.03, "endstop_rebound": 0.02}
+
+
+@pytest.mark.parametrize("changes", [{}, ENDSTOP], ids=["", "end stop"])
 @pytest.mark.parametrize("variant", ctl.VARIANTS)
-def test_controller_kernel_gives_the_python_bits(variant, both_paths):
+def test_controller_kernel_gives_the_python_bits(variant, changes, both_paths):
     rng = random.Random(f"kernels-{variant}")
-    for g, state, y, t in _states(variant, rng, 300):
+    overridden = 0
+    for g, state, y, t in _states(variant, rng, 300, **changes):
+        own = variants.of(g).command(state.x, y, t, g)[0]
+        overridden += endstop.supervise(own, y, g) != own
         got = {}
         for mode in ("python", "native"):
             both_paths(mode)
@@ -72,6 +82,7 @@ def test_controller_kernel_gives_the_python_bits(variant, both_paths):
                 core.flags(state, y, t, g),
             )
         assert got["native"] == got["python"], (variant, state, y, t)
+    assert (overridden > 50) == bool(changes), overridden
 
 
 @pytest.mark.parametrize("variant", ctl.VARIANTS)
@@ -153,15 +164,18 @@ def test_a_collapse_inside_the_kernel_raises_the_python_error(both_paths):
     assert messages[0] == messages[1] and "bellow collapsed" in messages[0]
 
 
-@pytest.mark.parametrize("tau, x5_source", [(0.0, "pressure"), (0.01, "pressure"), (0.0, "plant")])
+@pytest.mark.parametrize(
+    "tau, x5_source, changes",
+    [(0.0, "pressure", {}), (0.01, "pressure", {}), (0.0, "plant", {}), (0.0, "pressure", ENDSTOP)],
+)
 @pytest.mark.parametrize("variant", ctl.VARIANTS)
-def test_reference_rhs_gives_the_python_bits(variant, tau, x5_source, both_paths):
+def test_reference_rhs_gives_the_python_bits(variant, tau, x5_source, changes, both_paths):
     both_paths("native")
     loop = reference.ClosedLoop(
         plant.PlantParams(),
         valve.ValveParams(tau=tau),
         reference.road.RoadParams(),
-        ctl.ControllerGains(variant=variant, x5_source=x5_source),
+        ctl.ControllerGains(variant=variant, x5_source=x5_source, **changes),
         {r: r for r in reference.ROLES.values()},
     )
     rng = random.Random(f"rhs-{variant}-{tau}")
@@ -169,6 +183,8 @@ def test_reference_rhs_gives_the_python_bits(variant, tau, x5_source, both_paths
     for _ in range(200):
         X = X0 + rng.gauss(0.0, 1e-3) * (1.0 + np.abs(X0))
         X[5] = rng.uniform(-12.0, 12.0)
+        if changes:  # travel and its rate on both sides of both stops' thresholds
+            X[2], X[3] = X[0] + rng.uniform(-0.06, 0.06), X[1] + rng.uniform(-1.0, 1.0)
         t = rng.uniform(0.0, 10.0)
         assert list(loop.rhs(t, X)) == list(np.asarray(loop.python_rhs(t, X), dtype=float))
 

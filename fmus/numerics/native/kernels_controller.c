@@ -8,7 +8,31 @@ static int n_states(int variant)
     return variant == PROPOSED ? N_PROPOSED : (variant == BACK_CFC ? N_CFC : (variant == LQR ? N_LQR : 0));
 }
 
-/* the variant's ODE right-hand side with y held; also its command u and the event flags */
+/* controller/endstop.py supervise: the command that reaches the valve, overridden near a stop (Python's
+ * max(a, b) is b > a ? b : a and min(a, b) is b < a ? b : a, written out so that the bits are its bits) */
+static double endstop(double u, const double *y, const Gains *g)
+{
+    if (g->endstop_bump > 0.0) {
+        double r = y[3] - y[1];
+        double p = (y[2] - y[0]) + g->endstop_horizon * (0.0 > r ? 0.0 : r);
+        if (p > g->endstop_bump) {
+            double v = (0.0 > u ? 0.0 : u) + g->endstop_gain * (p - g->endstop_bump);
+            return g->valve_u_L < v ? g->valve_u_L : v;
+        }
+    }
+    if (g->endstop_rebound > 0.0) {
+        double r = y[1] - y[3];
+        double p = (y[0] - y[2]) + g->endstop_horizon * (0.0 > r ? 0.0 : r);
+        if (p > g->endstop_rebound) {
+            double v = (0.0 < u ? 0.0 : u) - g->endstop_gain * (p - g->endstop_rebound);
+            return -g->valve_u_L > v ? -g->valve_u_L : v;
+        }
+    }
+    return u;
+}
+
+/* the variant's ODE right-hand side with y held; also its command u (after the end-stop supervisor) and the
+ * event flags */
 static void controller_rhs(int variant, double t, const double *x, const double *y, const Gains *g,
                            double *d, double *u, int *violated, int *guarded)
 {
@@ -33,6 +57,7 @@ static void controller_rhs(int variant, double t, const double *x, const double 
     } else {
         *u = 0.0;
     }
+    *u = endstop(*u, y, g);
 }
 
 /* PythonKernels.advance: RK4 sub-steps of at most max_internal_step over dt, y held; the state in x is
@@ -100,7 +125,7 @@ int pnc_controller_outputs(int variant, const double *gp, const double *x, const
     if (variant == PROPOSED) {
         Law L;
         proposed_law(&L, x, y[0], t, g);
-        out[0] = L.u;
+        out[0] = endstop(L.u, y, g);
         out[4] = x[0];
         out[5] = x[1];
         out[6] = x[2];
@@ -122,6 +147,7 @@ int pnc_controller_outputs(int variant, const double *gp, const double *x, const
     } else {
         out[0] = 0.0;
     }
+    out[0] = endstop(out[0], y, g);
     int passive = variant == PASSIVE;
     out[4] = passive ? 0.0 : y[0];
     out[5] = passive ? 0.0 : y[1];

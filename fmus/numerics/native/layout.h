@@ -23,7 +23,7 @@ typedef struct { /* controller/params.py ControllerGains: numeric fields in orde
     double gamma, tau_min, tau_max, s_x1, s_x2, s_x5, guard_fraction, ppf_margin, m_s0, m_u;
     double k_s, c_a, k_st, c_at, z_as0, kappa, R, T, q_as, g;
     double P_atm, A_as, lqr_k1, lqr_k2, lqr_k3, lqr_k4, lqr_k5, lqr_k6, valve_u_L, valve_k_a;
-    double valve_k_b, valve_q_a, valve_q_b, max_internal_step;
+    double valve_k_b, valve_q_a, valve_q_b, max_internal_step, endstop_bump, endstop_rebound, endstop_horizon, endstop_gain;
     double g3_nominal, ppf_offset, x5_from_pressure;
 } Gains;
 
@@ -197,29 +197,33 @@ static const PncVariable PNC_VARIABLES_AdaptiveFuzzyController[] = {
     {"valve_q_a", PNC_REAL, PNC_PARAMETER, 0.5, NULL, 51, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 52 */
     {"valve_q_b", PNC_REAL, PNC_PARAMETER, 0.4, NULL, 52, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 53 */
     {"max_internal_step", PNC_REAL, PNC_PARAMETER, 0.00025, NULL, 53, PNC_RULE_OPEN, 0.0, 1.0, NULL}, /* vr 54 */
-    {"x5_source", PNC_STRING, PNC_PARAMETER, 0.0, "pressure", -1, PNC_RULE_CHOICE, 0.0, 0.0, PNC_CHOICES_AdaptiveFuzzyController_x5_source}, /* vr 55 */
-    {"z_s", PNC_REAL, PNC_INPUT, 0.0, NULL, 0, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 56 */
-    {"zdot_s", PNC_REAL, PNC_INPUT, 0.0, NULL, 1, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 57 */
-    {"z_u", PNC_REAL, PNC_INPUT, 0.0, NULL, 2, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 58 */
-    {"zdot_u", PNC_REAL, PNC_INPUT, 0.0, NULL, 3, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 59 */
-    {"x5", PNC_REAL, PNC_INPUT, 0.0, NULL, 4, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 60 */
-    {"P", PNC_REAL, PNC_INPUT, 1249303.7234042552, NULL, 5, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 61 */
-    {"u", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 0, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 62 */
-    {"e1", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 1, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 63 */
-    {"ppf_lower", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 2, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 64 */
-    {"ppf_upper", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 3, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 65 */
-    {"xhat1", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 4, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 66 */
-    {"xhat2", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 5, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 67 */
-    {"xhat5", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 6, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 68 */
-    {"theta2_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 7, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 69 */
-    {"theta3_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 8, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 70 */
-    {"thetaG_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 9, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 71 */
-    {"ghat", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 10, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 72 */
-    {"ppf_violations", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 11, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 73 */
-    {"ppf_violation_time", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 12, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 74 */
-    {"guard_active", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 13, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 75 */
-    {"guard_active_time", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 14, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 76 */
+    {"endstop_bump", PNC_REAL, PNC_PARAMETER, 0.0, NULL, 54, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 55 */
+    {"endstop_rebound", PNC_REAL, PNC_PARAMETER, 0.0, NULL, 55, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 56 */
+    {"endstop_horizon", PNC_REAL, PNC_PARAMETER, 0.03, NULL, 56, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 57 */
+    {"endstop_gain", PNC_REAL, PNC_PARAMETER, 1000.0, NULL, 57, PNC_RULE_NONNEG, 0.0, 0.0, NULL}, /* vr 58 */
+    {"x5_source", PNC_STRING, PNC_PARAMETER, 0.0, "pressure", -1, PNC_RULE_CHOICE, 0.0, 0.0, PNC_CHOICES_AdaptiveFuzzyController_x5_source}, /* vr 59 */
+    {"z_s", PNC_REAL, PNC_INPUT, 0.0, NULL, 0, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 60 */
+    {"zdot_s", PNC_REAL, PNC_INPUT, 0.0, NULL, 1, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 61 */
+    {"z_u", PNC_REAL, PNC_INPUT, 0.0, NULL, 2, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 62 */
+    {"zdot_u", PNC_REAL, PNC_INPUT, 0.0, NULL, 3, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 63 */
+    {"x5", PNC_REAL, PNC_INPUT, 0.0, NULL, 4, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 64 */
+    {"P", PNC_REAL, PNC_INPUT, 1249303.7234042552, NULL, 5, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 65 */
+    {"u", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 0, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 66 */
+    {"e1", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 1, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 67 */
+    {"ppf_lower", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 2, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 68 */
+    {"ppf_upper", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 3, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 69 */
+    {"xhat1", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 4, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 70 */
+    {"xhat2", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 5, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 71 */
+    {"xhat5", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 6, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 72 */
+    {"theta2_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 7, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 73 */
+    {"theta3_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 8, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 74 */
+    {"thetaG_norm", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 9, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 75 */
+    {"ghat", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 10, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 76 */
+    {"ppf_violations", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 11, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 77 */
+    {"ppf_violation_time", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 12, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 78 */
+    {"guard_active", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 13, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 79 */
+    {"guard_active_time", PNC_REAL, PNC_OUTPUT, 0.0, NULL, 14, PNC_RULE_NONE, 0.0, 0.0, NULL}, /* vr 80 */
 };
-enum { PNC_N_VARIABLES_AdaptiveFuzzyController = 77, PNC_N_INPUTS_AdaptiveFuzzyController = 6, PNC_FIRST_INPUT_AdaptiveFuzzyController = 56, PNC_N_OUTPUTS_AdaptiveFuzzyController = 15, PNC_FIRST_OUTPUT_AdaptiveFuzzyController = 62 };
+enum { PNC_N_VARIABLES_AdaptiveFuzzyController = 81, PNC_N_INPUTS_AdaptiveFuzzyController = 6, PNC_FIRST_INPUT_AdaptiveFuzzyController = 60, PNC_N_OUTPUTS_AdaptiveFuzzyController = 15, PNC_FIRST_OUTPUT_AdaptiveFuzzyController = 66 };
 
 #endif
