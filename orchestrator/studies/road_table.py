@@ -26,7 +26,7 @@ MAX_GUARD = Tuning.max_guard_fraction
 ROAD_SET = Path("scenarios") / "tunings" / "road-set.toml"
 #: the end-stop supervisor (``controller/endstop.py``) of the "end stop" columns: the bump side from 3 cm
 #: predicted compression, the horizon and gain its defaults. The proposed controller's paper road stays
-#: below it (2.70 cm predicted at 1 ms), so its paper-road runs are those without it, to the bit
+#: below it, so its paper-road runs are those without it, to the bit (tests/studies/test_endstop.py)
 ENDSTOP = {"endstop_bump": 0.03}
 #: column -> the scenario whose controller it runs and the values bound to it (None: passive, on the first
 #: one's roads)
